@@ -1,0 +1,1 @@
+"""mdpp-opt: shortest collision-free robot routes through many destination points."""

@@ -1,0 +1,46 @@
+"""The one family of errors the library raises; the CLI turns each into a one-line message."""
+
+from __future__ import annotations
+
+
+class MdppError(Exception):
+    """Base class of every error mdpp-opt raises on purpose.
+
+    The CLI prints ``error: <message>`` and exits with :attr:`exit_code`.
+    """
+
+    exit_code = 2
+
+
+class InstanceError(MdppError):
+    """The instance is malformed or infeasible.
+
+    Parameters
+    ----------
+    message
+        One line that names the offending element.
+    element
+        The element at fault, e.g. ``"task 7"`` or ``"obstacle 2"``.
+    """
+
+    def __init__(self, message: str, element: str | None = None) -> None:
+        super().__init__(message)
+        self.element = element
+
+
+class UnreachableError(InstanceError):
+    """A terminal cannot be reached from the start through free space."""
+
+
+class SolverError(MdppError):
+    """A solver was asked for something it cannot do (unknown name, too many tasks, bad limit)."""
+
+
+class SearchInterrupted(MdppError):  # noqa: N818 - it is a signal, not a failure
+    """The search was interrupted (Ctrl-C); :attr:`plan` holds the best plan found, if any."""
+
+    exit_code = 130
+
+    def __init__(self, message: str, plan: object | None = None) -> None:
+        super().__init__(message)
+        self.plan = plan

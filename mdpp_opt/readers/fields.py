@@ -1,0 +1,60 @@
+"""Checked conversion of raw decoded values (JSON, GeoJSON) into points and polygons."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import shapely
+from shapely.validation import explain_validity
+
+from mdpp_opt.errors import InstanceError
+from mdpp_opt.instance import Point, Ring
+
+
+def parse_number(value: Any, element: str) -> float:
+    """A finite real number, or an :class:`InstanceError` naming ``element``."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise InstanceError(f"{element} must be a number, got {_short(value)}", element)
+    number = float(value)
+    if not math.isfinite(number):
+        raise InstanceError(f"{element} must be finite, got {value}", element)
+    return number
+
+
+def parse_point(value: Any, element: str) -> Point:
+    """An ``[x, y]`` pair of finite numbers."""
+    if not isinstance(value, Sequence) or isinstance(value, str) or len(value) != 2:
+        raise InstanceError(f"{element} must be a point [x, y], got {_short(value)}", element)
+    return (parse_number(value[0], f"{element} x"), parse_number(value[1], f"{element} y"))
+
+
+def parse_ring(value: Any, element: str) -> Ring:
+    """A simple polygon: at least 3 distinct vertices, not self-intersecting, non-zero area.
+
+    The closing vertex is optional; consecutive duplicate vertices are dropped.
+    """
+    if not isinstance(value, Sequence) or isinstance(value, str):
+        raise InstanceError(f"{element} must be a list of [x, y] vertices", element)
+    points = [parse_point(p, f"{element} vertex {i}") for i, p in enumerate(value)]
+    ring: list[Point] = []
+    for point in points:
+        if not ring or ring[-1] != point:
+            ring.append(point)
+    if len(ring) > 1 and ring[0] == ring[-1]:
+        ring.pop()
+    if len(set(ring)) < 3:
+        raise InstanceError(f"{element} has fewer than 3 distinct vertices", element)
+    polygon = shapely.Polygon(ring)
+    if not polygon.is_valid:
+        reason = explain_validity(polygon)
+        raise InstanceError(f"{element} is not a simple polygon ({reason})", element)
+    if polygon.area <= 0:
+        raise InstanceError(f"{element} has zero area", element)
+    return tuple(ring)
+
+
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."

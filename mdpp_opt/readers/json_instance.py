@@ -1,0 +1,98 @@
+"""Instance JSON (the contract in DESIGN.md) to :class:`~mdpp_opt.instance.Instance`."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from typing import Any
+
+from mdpp_opt.errors import InstanceError
+from mdpp_opt.instance import Instance, Task
+from mdpp_opt.readers.fields import parse_number, parse_point, parse_ring
+
+KNOWN_KEYS = {"name", "boundary", "obstacles", "robot_radius", "start", "end", "tasks"}
+
+
+def instance_from_mapping(data: Any, default_name: str = "instance") -> Instance:
+    """Build a checked instance from decoded instance JSON.
+
+    Parameters
+    ----------
+    data
+        The decoded document; must be an object with ``start`` and ``tasks``.
+    default_name
+        Used when the document has no ``name``.
+
+    Raises
+    ------
+    InstanceError
+        Naming the first offending element.
+    """
+    if not isinstance(data, Mapping):
+        raise InstanceError(
+            f"instance must be a JSON object, got {type(data).__name__}", "instance"
+        )
+    unknown = sorted(set(data) - KNOWN_KEYS)
+    if unknown:
+        raise InstanceError(f"unknown field {unknown[0]!r} in instance", unknown[0])
+    if "start" not in data:
+        raise InstanceError("instance has no 'start'", "start")
+    if "tasks" not in data:
+        raise InstanceError("instance has no 'tasks'", "tasks")
+    name = data.get("name", default_name)
+    if not isinstance(name, str):
+        raise InstanceError("name must be a string", "name")
+    start = parse_point(data["start"], "start")
+    end = parse_point(data["end"], "end") if data.get("end") is not None else start
+    tasks = _parse_tasks(data["tasks"])
+    obstacles_raw = data.get("obstacles", [])
+    if not isinstance(obstacles_raw, list):
+        raise InstanceError("obstacles must be a list of polygons", "obstacles")
+    obstacles = tuple(parse_ring(o, f"obstacle {i}") for i, o in enumerate(obstacles_raw))
+    boundary = parse_ring(data["boundary"], "boundary") if data.get("boundary") is not None else None
+    radius = parse_number(data.get("robot_radius", 0.0), "robot_radius")
+    if radius < 0:
+        raise InstanceError(f"robot_radius must not be negative, got {radius:g}", "robot_radius")
+    return Instance(
+        name=name,
+        start=start,
+        end=end,
+        tasks=tasks,
+        obstacles=obstacles,
+        boundary=boundary,
+        robot_radius=radius,
+    )
+
+
+def _parse_tasks(raw: Any) -> tuple[Task, ...]:
+    if not isinstance(raw, list):
+        raise InstanceError("tasks must be a list of points", "tasks")
+    tasks = []
+    for i, item in enumerate(raw):
+        element = f"task {i}"
+        if isinstance(item, Mapping):
+            if "xy" not in item:
+                raise InstanceError(f"{element} has no 'xy'", element)
+            label = item.get("id")
+            if label is not None and not isinstance(label, str | int):
+                raise InstanceError(f"{element} id must be a string", element)
+            tasks.append(Task(parse_point(item["xy"], element), None if label is None else str(label)))
+        else:
+            tasks.append(Task(parse_point(item, element)))
+    return tuple(tasks)
+
+
+def read_json_instance(text: str, default_name: str) -> Instance:
+    """Parse instance JSON text; malformed JSON is an :class:`InstanceError` too."""
+    data = decode_json(text)
+    return instance_from_mapping(data, default_name)
+
+
+def decode_json(text: str) -> Any:
+    """``json.loads`` whose failures (syntax, absurd nesting) become :class:`InstanceError`."""
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise InstanceError(f"invalid JSON at line {exc.lineno} column {exc.colno}: {exc.msg}", "file") from None
+    except RecursionError:
+        raise InstanceError("invalid JSON: nested too deeply", "file") from None
