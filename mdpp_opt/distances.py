@@ -1,0 +1,123 @@
+"""Shortest distances between terminals (the paper's matrix F) and the paths behind them."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+from scipy.sparse import coo_array
+from scipy.sparse.csgraph import dijkstra
+from scipy.spatial.distance import cdist
+
+from mdpp_opt.errors import UnreachableError
+from mdpp_opt.freespace import FreeSpace, build_free_space
+from mdpp_opt.instance import Instance, format_point
+from mdpp_opt.visibility import build_visibility_graph
+
+
+@dataclass(frozen=True, eq=False)
+class DistanceMatrix:
+    """Terminal-to-terminal shortest distances with the means to expand them into paths.
+
+    Attributes
+    ----------
+    labels
+        ``"start"``, ``"task 0"`` … ``"task t-1"``, ``"end"``: the rows and columns of F.
+    terminals
+        ``(k, 2)`` terminal coordinates in the same order.
+    distances
+        ``(k, k)`` matrix F (symmetric, zero diagonal, triangle inequality holds).
+    nodes
+        ``(N, 2)`` coordinates of the graph nodes (corners first, then terminals).
+    terminal_nodes
+        ``(k,)`` graph node of each terminal.
+    predecessors
+        ``(k, N)`` shortest-path tree from each terminal (``-9999`` where none), or ``None``
+        when free space is convex and every path is a straight segment.
+    edges
+        Number of edges in the visibility graph (0 when no graph was needed).
+    """
+
+    labels: tuple[str, ...]
+    terminals: np.ndarray
+    distances: np.ndarray
+    nodes: np.ndarray
+    terminal_nodes: np.ndarray
+    predecessors: np.ndarray | None
+    edges: int = 0
+
+    def __post_init__(self) -> None:
+        for array in (self.terminals, self.distances, self.nodes, self.terminal_nodes):
+            array.flags.writeable = False
+        if self.predecessors is not None:
+            self.predecessors.flags.writeable = False
+
+    @property
+    def size(self) -> int:
+        return len(self.terminals)
+
+    def path(self, i: int, j: int) -> np.ndarray:
+        """The shortest polyline from terminal ``i`` to terminal ``j``, as ``(m, 2)`` points."""
+        a, b = self.terminals[i], self.terminals[j]
+        if self.predecessors is None or np.array_equal(a, b):
+            return np.array([a, b]) if not np.array_equal(a, b) else np.array([a])
+        tree = self.predecessors[i]
+        source, node = self.terminal_nodes[i], self.terminal_nodes[j]
+        chain = [node]
+        while node != source:
+            node = tree[node]
+            if node < 0:
+                raise UnreachableError(f"{self.labels[j]} cannot be reached from {self.labels[i]}")
+            chain.append(node)
+        return self.nodes[chain[::-1]]
+
+
+def distance_matrix(instance: Instance, free: FreeSpace | None = None) -> DistanceMatrix:
+    """Build F for ``instance``: free space, reduced visibility graph, Dijkstra from terminals.
+
+    Raises
+    ------
+    InstanceError
+        If a terminal lies outside free space.
+    UnreachableError
+        Naming the first terminal that cannot be reached from the start.
+    """
+    free = free if free is not None else build_free_space(instance)
+    terminals = np.asarray(instance.terminals, dtype=float)
+    labels = tuple(instance.terminal_label(i) for i in range(len(terminals)))
+    k = len(terminals)
+    if len(free.corners) == 0 and isinstance(free.region, shapely.Polygon):
+        # No reflex corner and one piece: free space is convex, every pair sees each other.
+        return DistanceMatrix(
+            labels, terminals, cdist(terminals, terminals), terminals.copy(), np.arange(k), None
+        )
+    graph = build_visibility_graph(free, terminals)
+    size = len(graph.nodes)
+    adjacency = coo_array((graph.lengths, (graph.rows, graph.cols)), shape=(size, size)).tocsr()
+    dist, pred = dijkstra(
+        adjacency, directed=False, indices=graph.terminal_nodes, return_predecessors=True
+    )
+    distances = dist[:, graph.terminal_nodes]
+    # Coincident terminals (a task on the start, duplicate tasks) are zero apart; the graph has
+    # no zero-length edges, so set those entries here.
+    same = np.all(terminals[:, None, :] == terminals[None, :, :], axis=2)
+    distances[same] = 0.0
+    distances = np.minimum(distances, distances.T)
+    _check_reachable(instance, free, distances, labels)
+    return DistanceMatrix(
+        labels, terminals, distances, graph.nodes, graph.terminal_nodes, pred, len(graph.rows)
+    )
+
+
+def _check_reachable(
+    instance: Instance, free: FreeSpace, distances: np.ndarray, labels: tuple[str, ...]
+) -> None:
+    unreachable = np.flatnonzero(~np.isfinite(distances[0]))
+    if len(unreachable) == 0:
+        return
+    index = int(unreachable[0])
+    where = f"{labels[index]} at {format_point(instance.terminals[index])}"
+    raise UnreachableError(
+        f"{where} cannot be reached from the start: obstacles cut it off", labels[index]
+    )

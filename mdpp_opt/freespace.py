@@ -1,0 +1,214 @@
+"""Free configuration space: obstacles merged and inflated, boundary shrunk, terminals checked.
+
+The robot is a disk of radius ``r``. Its configuration-space obstacles are the Minkowski sums of
+the obstacles with that disk; the workspace boundary shrinks by the same disk. Disks are replaced
+by circumscribed regular ``ARC_SIDES``-gons, so every point of the modelled outline is at least
+``r`` from the original obstacle (the path keeps its clearance) and at most ``r / cos(pi /
+ARC_SIDES)`` (about 2% more, and only near corners: straight walls are offset exactly by ``r``).
+See ``models/visibility.md`` for the tolerance policy.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+from shapely.geometry.base import BaseGeometry
+
+from mdpp_opt.errors import InstanceError
+from mdpp_opt.instance import Instance, Point, format_point
+
+ARC_SIDES = 16
+"""Sides of the polygon that stands in for the robot's disk at obstacle corners."""
+
+RELATIVE_TOLERANCE = 1e-9
+"""Geometric tolerance as a fraction of the map's extent (scale-free by construction)."""
+
+
+@dataclass(frozen=True, eq=False)
+class FreeSpace:
+    """The closed free region and what the visibility graph needs from it.
+
+    Attributes
+    ----------
+    region
+        Free space as an oriented (Multi)Polygon: exterior rings counter-clockwise, holes
+        clockwise, so walking any ring keeps free space on the left.
+    tolerance
+        Absolute length below which two geometric features are considered touching.
+    tester
+        ``region`` grown by ``tolerance`` and prepared: a segment is free iff it lies inside.
+    corners
+        ``(n, 2)`` reflex corners of free space: the only places a shortest path can bend.
+    corner_prev, corner_next
+        ``(n, 2)`` ring neighbours of each corner, for the tangency test.
+    """
+
+    region: BaseGeometry
+    tolerance: float
+    tester: BaseGeometry
+    corners: np.ndarray
+    corner_prev: np.ndarray
+    corner_next: np.ndarray
+
+
+def map_extent(instance: Instance) -> float:
+    """Largest coordinate span of everything in the instance (0 for a single point)."""
+    points = [*instance.terminals]
+    for ring in instance.obstacles:
+        points.extend(ring)
+    if instance.boundary is not None:
+        points.extend(instance.boundary)
+    coords = np.asarray(points, dtype=float)
+    return float(np.max(coords.max(axis=0) - coords.min(axis=0)))
+
+
+def build_free_space(instance: Instance) -> FreeSpace:
+    """Merge, inflate and subtract the obstacles; check every terminal lies in free space.
+
+    Raises
+    ------
+    InstanceError
+        Naming the first terminal that lies inside an obstacle, too close to one, or outside
+        the boundary.
+    """
+    extent = map_extent(instance)
+    tolerance = RELATIVE_TOLERANCE * extent if extent > 0 else 1e-12
+    radius = instance.robot_radius
+    obstacles = [shapely.Polygon(ring) for ring in instance.obstacles]
+    blocked = shapely.unary_union(
+        [_inflate(poly, radius) for poly in obstacles] if radius > 0 else obstacles
+    )
+    if instance.boundary is not None:
+        workspace = shapely.Polygon(instance.boundary)
+        if radius > 0:
+            workspace = workspace.difference(_thicken_ring(instance.boundary, radius))
+    else:
+        workspace = _enclosing_box(instance, extent, radius)
+    region = shapely.normalize(workspace.difference(blocked))
+    region = _oriented(region)
+    tester = region.buffer(tolerance, join_style="mitre")
+    shapely.prepare(tester)
+    _check_terminals(instance, obstacles, tester, tolerance)
+    corners, prev, nxt = _reflex_corners(region, tolerance)
+    return FreeSpace(region, tolerance, tester, corners, prev, nxt)
+
+
+def _inflate(polygon: shapely.Polygon, radius: float) -> BaseGeometry:
+    return shapely.union(polygon, _thicken_ring(tuple(polygon.exterior.coords[:-1]), radius))
+
+
+def _thicken_ring(ring: tuple[Point, ...], radius: float) -> BaseGeometry:
+    """Union of the ring's edges swept by the robot (rectangles) and its corners (polygons).
+
+    Everything within ``radius`` of the ring is covered; nothing farther than
+    ``radius / cos(pi / ARC_SIDES)``.
+    """
+    pts = np.asarray(ring, dtype=float)
+    nxt = np.roll(pts, -1, axis=0)
+    direction = nxt - pts
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    normal = np.column_stack([-direction[:, 1], direction[:, 0]]) * radius
+    rectangles = shapely.polygons(
+        np.stack([pts + normal, nxt + normal, nxt - normal, pts - normal], axis=1)
+    )
+    circumradius = radius / math.cos(math.pi / ARC_SIDES)
+    angles = 2 * math.pi * np.arange(ARC_SIDES) / ARC_SIDES
+    unit = np.column_stack([np.cos(angles), np.sin(angles)]) * circumradius
+    corners = shapely.polygons(pts[:, None, :] + unit[None, :, :])
+    return shapely.unary_union(np.concatenate([rectangles, corners]))
+
+
+def _enclosing_box(instance: Instance, extent: float, radius: float) -> shapely.Polygon:
+    """A box so far around everything that no shortest path can touch it."""
+    points = np.asarray(
+        [*instance.terminals, *(p for ring in instance.obstacles for p in ring)], dtype=float
+    )
+    margin = max(extent, 1.0) + 4 * radius
+    (x0, y0), (x1, y1) = points.min(axis=0) - margin, points.max(axis=0) + margin
+    return shapely.box(x0, y0, x1, y1)
+
+
+def _oriented(region: BaseGeometry) -> BaseGeometry:
+    polygons = [g for g in getattr(region, "geoms", [region]) if isinstance(g, shapely.Polygon)]
+    polygons = [shapely.geometry.polygon.orient(p, sign=1.0) for p in polygons if not p.is_empty]
+    if len(polygons) == 1:
+        return polygons[0]
+    return shapely.MultiPolygon(polygons)
+
+
+def _reflex_corners(
+    region: BaseGeometry, tolerance: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Vertices where free space turns right (its interior angle exceeds 180 degrees)."""
+    found: list[np.ndarray] = []
+    prevs: list[np.ndarray] = []
+    nexts: list[np.ndarray] = []
+    for polygon in getattr(region, "geoms", [region]):
+        for ring in [polygon.exterior, *polygon.interiors]:
+            pts = np.asarray(ring.coords, dtype=float)[:-1]
+            if len(pts) < 3:
+                continue
+            prev, nxt = np.roll(pts, 1, axis=0), np.roll(pts, -1, axis=0)
+            turn = _cross(pts - prev, nxt - pts)
+            scale = np.linalg.norm(pts - prev, axis=1) * np.linalg.norm(nxt - pts, axis=1)
+            # A right turn by more than the tolerance: collinear and near-collinear points
+            # (left by union or duplicated by the file) are never corners.
+            reflex = turn < -tolerance * np.sqrt(scale)
+            found.append(pts[reflex])
+            prevs.append(prev[reflex])
+            nexts.append(nxt[reflex])
+    if not found:
+        empty = np.empty((0, 2))
+        return empty, empty, empty
+    return np.concatenate(found), np.concatenate(prevs), np.concatenate(nexts)
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
+def _check_terminals(
+    instance: Instance,
+    obstacles: list[shapely.Polygon],
+    tester: BaseGeometry,
+    tolerance: float,
+) -> None:
+    points = shapely.points(np.asarray(instance.terminals, dtype=float))
+    inside = shapely.covers(tester, points)
+    if inside.all():
+        return
+    index = int(np.flatnonzero(~inside)[0])
+    label = instance.terminal_label(index)
+    xy = instance.terminals[index]
+    where = f"{label} at {format_point(xy)}"
+    radius = instance.robot_radius
+    point = points[index]
+    for i, poly in enumerate(obstacles):
+        if poly.contains(point) and poly.exterior.distance(point) > tolerance:
+            raise InstanceError(f"{where} lies inside obstacle {i}", label)
+    for i, poly in enumerate(obstacles):
+        gap = poly.distance(point)
+        if gap < radius - tolerance:
+            raise InstanceError(
+                f"{where} is {gap:g} from obstacle {i}, closer than the robot radius {radius:g}",
+                label,
+            )
+    if instance.boundary is not None:
+        workspace = shapely.Polygon(instance.boundary)
+        if not workspace.buffer(tolerance).covers(point):
+            raise InstanceError(f"{where} lies outside the boundary", label)
+        gap = workspace.exterior.distance(point)
+        if gap < radius - tolerance:
+            raise InstanceError(
+                f"{where} is {gap:g} from the boundary, closer than the robot radius {radius:g}",
+                label,
+            )
+    near = min(range(len(obstacles)), key=lambda i: obstacles[i].distance(point), default=None)
+    what = f"obstacle {near}" if near is not None else "the boundary"
+    raise InstanceError(
+        f"{where} lies within the corner margin of the robot radius {radius:g} around {what}",
+        label,
+    )
