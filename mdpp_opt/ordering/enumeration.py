@@ -1,0 +1,124 @@
+"""The paper's ordering method: try every order of the intermediate tasks (eqs. 6 and 7)."""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+
+import numpy as np
+
+from mdpp_opt.errors import SolverError
+from mdpp_opt.ordering.base import (
+    OPTIMAL,
+    Incumbent,
+    OrderResult,
+    check_problem,
+    task_nodes,
+    trivial_result,
+)
+
+MAX_TASKS = 10
+"""Above this many tasks enumeration refuses: 11! orders take minutes, 12! hours."""
+
+# The last ``_SUFFIX`` positions of every order are scored together as one numpy block of
+# ``_SUFFIX!`` rows; the loop in Python runs only over the prefixes in front of them. 7! = 5040
+# rows x 7 columns keeps every block a few hundred kilobytes whatever the number of tasks.
+_SUFFIX = 7
+
+
+def _suffix_table(m: int) -> np.ndarray:
+    """All orders of ``range(m)`` as an ``(m!, m)`` array, in lexicographic order."""
+    return np.array(list(itertools.permutations(range(m))), dtype=np.intp).reshape(-1, m)
+
+
+def enumerate_orders(
+    cost: np.ndarray,
+    start: int,
+    end: int,
+    *,
+    time_limit: float | None = None,
+    seed: int = 0,
+    incumbent: Incumbent | None = None,
+) -> OrderResult:
+    """Shortest order of the tasks by trying all ``t!`` of them (the source paper's method).
+
+    Parameters
+    ----------
+    cost
+        ``(k, k)`` distance matrix F (any non-negative finite matrix; need not be symmetric).
+    start, end
+        Fixed first and last nodes; equal for a closed tour.
+    time_limit
+        Ignored: the search always runs to completion (at most ``10!`` orders, a few seconds).
+    seed
+        Ignored: the method is deterministic.
+    incumbent
+        Receives the optimum; a stop request ends the search early with the best order so far.
+
+    Returns
+    -------
+    OrderResult
+        The first shortest order in lexicographic order of the task indices, status ``"optimal"``
+        (``"feasible"`` if a stop request cut the search short).
+
+    Raises
+    ------
+    SolverError
+        If there are more than :data:`MAX_TASKS` tasks.
+
+    Notes
+    -----
+    With tasks ``i_1 .. i_t`` between ``i_0 = start`` and ``i_{t+1} = end``, every permutation
+    ``j`` of the tasks (a row of the paper's matrix P) has length (eq. 6)
+
+    .. math:: q_j = \\sum_{k=0}^{t} f(i_k, i_{k+1})
+
+    and the answer is ``L = min_j q_j`` (eq. 7). The permutations are scored in blocks: every
+    prefix of the first ``t - 7`` tasks is extended by one vectorised block holding all ``7!``
+    orders of the remaining tasks, so memory stays bounded. See ``models/enumeration.md``.
+    """
+    del time_limit, seed  # exhaustive and deterministic by definition
+    matrix = check_problem(cost, start, end)
+    trivial = trivial_result(matrix, start, end)
+    if trivial is not None:
+        if incumbent is not None:
+            incumbent.offer(trivial)
+        return trivial
+    tasks = task_nodes(matrix.shape[0], start, end)
+    t = len(tasks)
+    if t > MAX_TASKS:
+        raise SolverError(
+            f"enumerate tries all t! orders and refuses more than {MAX_TASKS} tasks "
+            f"(got {t}: {math.factorial(t):,} orders); use held-karp, cp-sat or routing"
+        )
+    suffix_len = min(t, _SUFFIX)
+    table = _suffix_table(suffix_len)
+    best_length = math.inf
+    best_sequence: tuple[int, ...] = ()
+    stopped = False
+    last_poll = time.monotonic()
+    for prefix in itertools.permutations(tasks.tolist(), t - suffix_len):
+        rest = np.array(sorted(set(tasks.tolist()) - set(prefix)), dtype=np.intp)
+        head = (start, *prefix)
+        head_length = float(sum(matrix[a, b] for a, b in itertools.pairwise(head)))
+        orders = rest[table]  # (m!, m) node indices
+        q = head_length + matrix[head[-1], orders[:, 0]] + matrix[orders[:, -1], end]
+        if suffix_len > 1:
+            q = q + matrix[orders[:, :-1], orders[:, 1:]].sum(axis=1)
+        j = int(np.argmin(q))  # first minimum: ties go to the lexicographically first order
+        if q[j] < best_length:
+            best_length = float(q[j])
+            best_sequence = (*head, *map(int, orders[j]), end)
+        if incumbent is not None and time.monotonic() - last_poll > 0.2:
+            last_poll = time.monotonic()
+            if incumbent.stop_requested:
+                stopped = True
+                break
+    if stopped:
+        result = OrderResult(best_sequence, best_length, "feasible")
+    else:
+        result = OrderResult(best_sequence, best_length, OPTIMAL, lower_bound=best_length)
+    if incumbent is not None:
+        incumbent.offer(result)
+    return result

@@ -1,0 +1,197 @@
+"""Held-Karp lower bound on the shortest order: the 1-tree bound by subgradient optimisation.
+
+It certifies a gap for any plan (``length - lower_bound``), including 1,000-task plans found by
+the routing heuristic, and it bounds the CP-SAT model's objective from below.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+
+import numpy as np
+
+from mdpp_opt.ordering.base import check_problem, task_nodes
+
+# Subgradient schedule (Held, Wolfe & Crowder 1974; Volgenant & Jonker 1982): the step
+# multiplier starts at 2 and halves after this many iterations without a better bound.
+_PATIENCE = 20
+_MIN_MULTIPLIER = 1e-4
+# Volgenant-Jonker smoothing: the direction is 0.7 g_k + 0.3 g_{k-1}, which damps zig-zagging.
+_MOMENTUM = 0.3
+
+
+def routing_bound_time(k: int) -> float:
+    """Seconds the routing solver spends on its bound: enough for a few hundred iterations."""
+    return float(min(20.0, 0.2 + k * k / 100_000))
+
+
+def one_tree(
+    cost: np.ndarray,
+    special: int,
+    forced: int | None,
+    pi: np.ndarray,
+) -> tuple[float, np.ndarray]:
+    """Weight and node degrees of a minimum 1-tree under node penalties ``pi``.
+
+    Parameters
+    ----------
+    cost
+        Symmetric ``(n, n)`` costs.
+    special
+        The node left out of the spanning tree and joined to it by two edges.
+    forced
+        If given, one of those two edges must be ``(special, forced)`` (with cost 0: the closing
+        arc ``end -> start`` of an open path); otherwise both are the cheapest edges at
+        ``special``.
+    pi
+        Node penalties; edge ``(i, j)`` weighs ``cost[i, j] + pi[i] + pi[j]``.
+
+    Returns
+    -------
+    weight, degree
+        ``sum of penalised edge weights - 2 * sum(pi)`` (a lower bound on every tour, hence on
+        the optimum) and each node's degree in the 1-tree.
+    """
+    n = cost.shape[0]
+    degree = np.zeros(n, dtype=np.int64)
+    others = np.flatnonzero(np.arange(n) != special)
+    # Prim's algorithm over the dense graph on all nodes but ``special``: O(n^2) with one numpy
+    # pass per added node. scipy's minimum_spanning_tree would drop zero-weight edges (duplicate
+    # points) and first copy the dense matrix into a sparse one.
+    sub_pi = pi[others]
+    key = cost[others[0], others] + sub_pi + sub_pi[0]
+    parent = np.zeros(len(others), dtype=np.intp)
+    in_tree = np.zeros(len(others), dtype=bool)
+    in_tree[0] = True
+    key[0] = np.inf
+    weight = 0.0
+    for _ in range(len(others) - 1):
+        j = int(np.argmin(key))
+        weight += float(key[j])
+        degree[others[j]] += 1
+        degree[others[parent[j]]] += 1
+        in_tree[j] = True
+        key[j] = np.inf
+        row = cost[others[j], others] + sub_pi + sub_pi[j]
+        better = (row < key) & ~in_tree
+        key[better] = row[better]
+        parent[better] = j
+    at_special = cost[special, others] + sub_pi + pi[special]
+    if forced is None:
+        pair = np.argpartition(at_special, 1)[:2]
+    else:
+        position = int(np.searchsorted(others, forced))
+        at_special[position] = np.inf
+        pair = np.array([int(np.argmin(at_special))])
+        weight += pi[special] + pi[forced]  # the closing arc itself costs 0
+        degree[forced] += 1
+    weight += float(at_special[pair].sum())
+    degree[others[pair]] += 1
+    degree[special] = 2
+    return weight - 2.0 * float(pi.sum()), degree
+
+
+def _nearest_neighbour_length(cost: np.ndarray, start: int, end: int) -> float:
+    """Length of a greedy path start -> nearest unvisited ... -> end (an upper bound)."""
+    tasks = task_nodes(cost.shape[0], start, end)
+    unvisited = np.ones(cost.shape[0], dtype=bool)
+    unvisited[[start, end]] = False
+    length, here = 0.0, start
+    for _ in range(len(tasks)):
+        row = np.where(unvisited, cost[here], np.inf)
+        nxt = int(np.argmin(row))
+        length += float(cost[here, nxt])
+        unvisited[nxt] = False
+        here = nxt
+    return length + float(cost[here, end])
+
+
+def lower_bound(
+    cost: np.ndarray,
+    start: int,
+    end: int,
+    *,
+    time_limit: float | None = 1.0,
+    upper: float | None = None,
+    max_iterations: int = 10_000,
+) -> float:
+    """A proven lower bound on the shortest order from ``start`` through every task to ``end``.
+
+    Parameters
+    ----------
+    cost
+        ``(k, k)`` non-negative costs. An asymmetric matrix is bounded through its symmetric
+        part ``min(c_ij, c_ji)`` (every route costs at least as much under it).
+    start, end
+        Fixed endpoints; equal for a closed tour.
+    time_limit
+        Seconds of subgradient iterations (``None``: only ``max_iterations`` stops it). The
+        bound only improves with time; any stopping point is valid.
+    upper
+        Length of a known route (sharpens the step size); a nearest-neighbour route if omitted.
+    max_iterations
+        Hard cap on subgradient iterations.
+
+    Returns
+    -------
+    float
+        ``max_pi w(pi)`` over the iterations tried, rounded up to an integer when every cost is
+        an integer (then so is the optimum).
+
+    Notes
+    -----
+    An open path ``start -> ... -> end`` is a Hamiltonian cycle that uses the closing edge
+    ``(end, start)`` at cost 0. Relax "every node has degree 2" to "a spanning tree on the nodes
+    other than ``start``, plus two edges at ``start`` of which one is the closing edge" (a
+    1-tree; for a closed tour both edges at ``start`` are free) and price the relaxed degree
+    constraints with multipliers ``pi``:
+
+    .. math:: w(\\pi) = \\min_{T \\in \\text{1-trees}} \\sum_{(i,j) \\in T}
+              (c_{ij} + \\pi_i + \\pi_j) - 2 \\sum_i \\pi_i \\le \\text{OPT}.
+
+    ``pi`` follows the subgradient ``deg_T(i) - 2`` with Polyak steps
+    ``t = lambda (U - w) / ||g||^2``. See ``models/lower_bound.md``.
+    """
+    matrix = check_problem(cost, start, end)
+    k = matrix.shape[0]
+    if k - (1 if start == end else 2) <= 1:  # at most one task: the only route is optimal
+        tasks = task_nodes(k, start, end)
+        sequence = [start, *tasks.tolist(), end]
+        return float(sum(matrix[a, b] for a, b in itertools.pairwise(sequence)))
+    symmetric = np.minimum(matrix, matrix.T)
+    integral = bool(np.array_equal(symmetric, np.rint(symmetric)))
+    forced = None if start == end else end
+    if start == end and k == 2:
+        return 0.0
+    if upper is None:
+        upper = _nearest_neighbour_length(symmetric, start, end)
+    deadline = math.inf if time_limit is None else time.monotonic() + time_limit
+    pi = np.zeros(k)
+    previous = np.zeros(k)
+    best = -math.inf
+    multiplier = 2.0
+    stale = 0
+    for _ in range(max_iterations):
+        weight, degree = one_tree(symmetric, start, forced, pi)
+        gradient = (degree - 2).astype(np.float64)
+        if best == -math.inf or weight > best + 1e-12 * max(1.0, abs(best)):
+            best, stale = weight, 0
+        else:
+            stale += 1
+            if stale >= _PATIENCE:
+                multiplier, stale = multiplier / 2, 0
+        norm = float(gradient @ gradient)
+        if norm == 0.0 or best >= upper - 1e-12 * max(1.0, upper):
+            break  # the 1-tree is a tour: the bound is the optimum
+        if multiplier < _MIN_MULTIPLIER or time.monotonic() > deadline:
+            break
+        direction = (1 - _MOMENTUM) * gradient + _MOMENTUM * previous
+        step = multiplier * max(upper - weight, 1e-9 * max(1.0, upper)) / norm
+        pi += step * direction
+        previous = gradient
+    best = max(best, 0.0)
+    if integral:
+        best = float(math.ceil(best - 1e-9 * max(1.0, best)))
+    return best

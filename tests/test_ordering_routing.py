@@ -1,0 +1,66 @@
+"""The routing heuristic: never better than the optimum, reaches it on small instances."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from test_ordering_exact import assert_valid, instances, problem
+
+from mdpp_opt.ordering import Incumbent, get_solver
+from mdpp_opt.ordering.routing import integer_costs
+
+
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(instances())
+def test_routing_matches_enumeration(case: tuple[np.ndarray, int, int]) -> None:
+    cost, start, end = case
+    optimum = get_solver("enumerate")(cost, start, end).length
+    result = get_solver("routing")(cost, start, end, time_limit=0.05, bound=False)
+    assert_valid(cost, start, end, result.sequence)
+    assert result.length >= optimum - 1e-9
+    assert result.length == pytest.approx(optimum, rel=1e-9, abs=1e-9)
+
+
+@pytest.mark.parametrize("closed", [False, True])
+def test_routing_reports_float_length_and_bound(closed: bool) -> None:
+    cost, start, end = problem(5, 40, closed)
+    result = get_solver("routing")(cost, start, end, time_limit=1)
+    assert_valid(cost, start, end, result.sequence)
+    seq = np.array(result.sequence)
+    assert result.length == pytest.approx(cost[seq[:-1], seq[1:]].sum(), rel=1e-12)
+    assert result.lower_bound is not None
+    assert 0.9 * result.length <= result.lower_bound <= result.length
+
+
+def test_routing_solution_limit_is_repeatable() -> None:
+    cost, start, end = problem(6, 80, closed=False)
+    runs = [
+        get_solver("routing")(cost, start, end, time_limit=30, solution_limit=100, bound=False)
+        for _ in range(2)
+    ]
+    assert runs[0].sequence == runs[1].sequence
+
+
+def test_integer_costs_scale() -> None:
+    ints, scale = integer_costs(np.array([[0.0, 3.0], [3.0, 0.0]]))
+    assert scale == 1.0 and ints[0, 1] == 3
+    ints, scale = integer_costs(np.array([[0.0, 0.5], [2.5, 0.0]]))
+    assert ints.max() == 10_000_000 and ints[0, 1] == 2_000_000
+
+
+def test_routing_stops_on_request_and_offers_incumbent() -> None:
+    cost, start, end = problem(7, 300, closed=True)
+    incumbent = Incumbent()
+    threading.Timer(0.7, incumbent.request_stop).start()
+    began = time.monotonic()
+    result = get_solver("routing")(
+        cost, start, end, time_limit=30, incumbent=incumbent, bound=False
+    )
+    assert time.monotonic() - began < 3
+    assert_valid(cost, start, end, result.sequence)
+    assert incumbent.best is not None
+    assert incumbent.best.length <= result.length + 1e-9
