@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -73,8 +74,22 @@ class DistanceMatrix:
         return self.nodes[chain[::-1]]
 
 
-def distance_matrix(instance: Instance, free: FreeSpace | None = None) -> DistanceMatrix:
+def distance_matrix(
+    instance: Instance,
+    free: FreeSpace | None = None,
+    timings: dict[str, float] | None = None,
+) -> DistanceMatrix:
     """Build F for ``instance``: free space, reduced visibility graph, Dijkstra from terminals.
+
+    Parameters
+    ----------
+    instance
+        The problem.
+    free
+        Its free space, if already built (saves building it again).
+    timings
+        If given, receives the seconds spent on ``"graph"`` (free space and visibility graph)
+        and ``"distances"`` (Dijkstra).
 
     Raises
     ------
@@ -83,16 +98,19 @@ def distance_matrix(instance: Instance, free: FreeSpace | None = None) -> Distan
     UnreachableError
         Naming the first terminal that cannot be reached from the start.
     """
+    started = time.perf_counter()
     free = free if free is not None else build_free_space(instance)
     terminals = np.asarray(instance.terminals, dtype=float)
     labels = tuple(instance.terminal_label(i) for i in range(len(terminals)))
     k = len(terminals)
     if len(free.corners) == 0 and isinstance(free.region, shapely.Polygon):
         # No reflex corner and one piece: free space is convex, every pair sees each other.
+        _record(timings, started, time.perf_counter())
         return DistanceMatrix(
             labels, terminals, cdist(terminals, terminals), terminals.copy(), np.arange(k), None
         )
     graph = build_visibility_graph(free, terminals)
+    graph_done = time.perf_counter()
     size = len(graph.nodes)
     adjacency = coo_array((graph.lengths, (graph.rows, graph.cols)), shape=(size, size)).tocsr()
     dist, pred = dijkstra(
@@ -104,10 +122,17 @@ def distance_matrix(instance: Instance, free: FreeSpace | None = None) -> Distan
     same = np.all(terminals[:, None, :] == terminals[None, :, :], axis=2)
     distances[same] = 0.0
     distances = np.minimum(distances, distances.T)
+    _record(timings, started, graph_done)
     _check_reachable(instance, free, distances, labels)
     return DistanceMatrix(
         labels, terminals, distances, graph.nodes, graph.terminal_nodes, pred, len(graph.rows)
     )
+
+
+def _record(timings: dict[str, float] | None, started: float, graph_done: float) -> None:
+    if timings is not None:
+        timings["graph"] = graph_done - started
+        timings["distances"] = time.perf_counter() - graph_done
 
 
 def _check_reachable(

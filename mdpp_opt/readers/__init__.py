@@ -1,0 +1,83 @@
+"""Instance readers, chosen by file extension."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from mdpp_opt.errors import InstanceError
+from mdpp_opt.instance import Instance
+
+MAX_FILE_BYTES = 256 * 1024 * 1024
+
+
+def load_instance(path: str | os.PathLike[str], check: bool = True) -> Instance:
+    """Read an instance file (``.json``, ``.geojson``, ``.tsp``) and check it.
+
+    Parameters
+    ----------
+    path
+        The file; its extension chooses the reader.
+    check
+        Also check the geometry (every terminal in free space); structure is always checked.
+
+    Raises
+    ------
+    InstanceError
+        Naming the offending element, for unreadable, malformed or infeasible files.
+    """
+    file = Path(path)
+    text = _read_text(file)
+    suffix = file.suffix.lower()
+    name = file.stem
+    if suffix == ".tsp":
+        from mdpp_opt.readers.tsplib import read_tsplib
+
+        instance = read_tsplib(text, name)
+    elif suffix == ".geojson":
+        from mdpp_opt.readers.geojson_instance import read_geojson_instance
+
+        instance = read_geojson_instance(text, name)
+    elif suffix == ".json":
+        from mdpp_opt.readers.json_instance import read_json_instance
+
+        instance = read_json_instance(text, name)
+    else:
+        raise InstanceError(
+            f"{file}: unknown instance format {suffix or '(no extension)'!r}"
+            " (use .json, .geojson or .tsp)",
+            "file",
+        )
+    instance = _with_source(instance, str(file))
+    if check:
+        from mdpp_opt.freespace import build_free_space
+
+        build_free_space(instance)
+    return instance
+
+
+def _read_text(file: Path) -> str:
+    try:
+        if file.is_dir():
+            raise InstanceError(f"{file} is a directory, not an instance file", "file")
+        if file.stat().st_size > MAX_FILE_BYTES:
+            raise InstanceError(f"{file} is larger than {MAX_FILE_BYTES >> 20} MiB", "file")
+        data = file.read_bytes()
+    except FileNotFoundError:
+        raise InstanceError(f"{file}: no such file", "file") from None
+    except PermissionError:
+        raise InstanceError(f"{file}: permission denied", "file") from None
+    except OSError as exc:
+        raise InstanceError(f"{file}: cannot read ({exc.strerror})", "file") from None
+    if not data.strip():
+        raise InstanceError(f"{file} is empty", "file")
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        raise InstanceError(f"{file} is not UTF-8 text", "file") from None
+
+
+def _with_source(instance: Instance, source: str) -> Instance:
+    from dataclasses import replace
+
+    return replace(instance, source=source)

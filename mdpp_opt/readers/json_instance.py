@@ -49,7 +49,9 @@ def instance_from_mapping(data: Any, default_name: str = "instance") -> Instance
     if not isinstance(obstacles_raw, list):
         raise InstanceError("obstacles must be a list of polygons", "obstacles")
     obstacles = tuple(parse_ring(o, f"obstacle {i}") for i, o in enumerate(obstacles_raw))
-    boundary = parse_ring(data["boundary"], "boundary") if data.get("boundary") is not None else None
+    boundary = (
+        parse_ring(data["boundary"], "boundary") if data.get("boundary") is not None else None
+    )
     radius = parse_number(data.get("robot_radius", 0.0), "robot_radius")
     if radius < 0:
         raise InstanceError(f"robot_radius must not be negative, got {radius:g}", "robot_radius")
@@ -76,7 +78,9 @@ def _parse_tasks(raw: Any) -> tuple[Task, ...]:
             label = item.get("id")
             if label is not None and not isinstance(label, str | int):
                 raise InstanceError(f"{element} id must be a string", element)
-            tasks.append(Task(parse_point(item["xy"], element), None if label is None else str(label)))
+            tasks.append(
+                Task(parse_point(item["xy"], element), None if label is None else str(label))
+            )
         else:
             tasks.append(Task(parse_point(item, element)))
     return tuple(tasks)
@@ -93,6 +97,8 @@ def decode_json(text: str) -> Any:
     try:
         return json.loads(text)
     except json.JSONDecodeError as exc:
-        raise InstanceError(f"invalid JSON at line {exc.lineno} column {exc.colno}: {exc.msg}", "file") from None
+        raise InstanceError(
+            f"invalid JSON at line {exc.lineno} column {exc.colno}: {exc.msg}", "file"
+        ) from None
     except RecursionError:
         raise InstanceError("invalid JSON: nested too deeply", "file") from None

@@ -1,0 +1,67 @@
+"""The pipeline: instance -> free space -> F -> order -> plan."""
+
+from __future__ import annotations
+
+import time
+
+from mdpp_opt.distances import distance_matrix
+from mdpp_opt.errors import SolverError
+from mdpp_opt.instance import Instance
+from mdpp_opt.ordering import get_solver
+from mdpp_opt.ordering.base import Incumbent
+from mdpp_opt.ordering.metric import metric_cost
+from mdpp_opt.plan import Plan, build_plan
+
+
+def solve(
+    instance: Instance,
+    solver: str = "auto",
+    time_limit: float | None = None,
+    seed: int = 0,
+    incumbent: Incumbent | None = None,
+) -> Plan:
+    """Plan the shortest route from start through every task to end.
+
+    Parameters
+    ----------
+    instance
+        The problem, e.g. from :func:`mdpp_opt.load_instance`.
+    solver
+        Name of an ordering solver (see :data:`mdpp_opt.ordering.SOLVERS`).
+    time_limit
+        Seconds for the ordering search; ``None`` leaves the solver's default.
+    seed
+        Seed for randomised searches.
+    incumbent
+        Receives every improving order and carries stop requests (Ctrl-C); when a stop is
+        requested the solver returns its best order so far with status ``"feasible"``.
+
+    Raises
+    ------
+    InstanceError
+        For terminals outside free space or unreachable.
+    SolverError
+        For an unknown solver, a bad time limit, or a size the solver refuses.
+    """
+    if time_limit is not None and not time_limit > 0:
+        raise SolverError(f"time limit must be positive, got {time_limit:g}")
+    order_solver = get_solver(solver)
+    started = time.perf_counter()
+    timings: dict[str, float] = {}
+    matrix = distance_matrix(instance, timings=timings)
+    distances_done = time.perf_counter()
+    cost = metric_cost(matrix.distances, instance.metric)
+    result = order_solver(
+        cost, 0, matrix.size - 1, time_limit=time_limit, seed=seed, incumbent=incumbent
+    )
+    ordering_done = time.perf_counter()
+    timings["ordering"] = ordering_done - distances_done
+    plan = build_plan(instance.name, solver, result, matrix, cost, timings)
+    timings["total"] = time.perf_counter() - started
+    return _with_timings(plan, timings)
+
+
+def _with_timings(plan: Plan, timings: dict[str, float]) -> Plan:
+    from dataclasses import replace
+
+    return replace(plan, timings=timings)
