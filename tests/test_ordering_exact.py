@@ -122,3 +122,25 @@ def test_unknown_solver_name() -> None:
 def test_bad_matrix_is_refused(bad: np.ndarray) -> None:
     with pytest.raises(SolverError):
         get_solver("enumerate")(bad, 0, 1)
+
+
+def test_held_karp_memory_guard_refuses_before_allocating(monkeypatch: pytest.MonkeyPatch) -> None:
+    from mdpp_opt.ordering import held_karp as module
+
+    assert module.max_tasks() >= 18
+    cost, start, end = problem(2, module.max_tasks() + 3, closed=False)
+    with pytest.raises(SolverError, match=r"held-karp needs .* GiB for \d+ tasks"):
+        module.held_karp(cost, start, end)
+    # A tighter limit refuses a size that would otherwise run: the guard is what decides.
+    monkeypatch.setattr(module, "MAX_TABLE_BYTES", module.table_bytes(8))
+    cost, start, end = problem(3, 11, closed=False)
+    with pytest.raises(SolverError, match="at most 8 tasks"):
+        module.held_karp(cost, start, end)
+
+
+def test_held_karp_beyond_enumeration() -> None:
+    cost, start, end = problem(4, 16, closed=True)
+    result = get_solver("held-karp")(cost, start, end)
+    assert_valid(cost, start, end, result.sequence)
+    routed = get_solver("routing")(cost, start, end, time_limit=0.5, bound=False)
+    assert result.length <= routed.length + 1e-9

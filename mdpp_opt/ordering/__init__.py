@@ -12,6 +12,7 @@ from mdpp_opt.errors import SolverError
 from mdpp_opt.ordering.auto import auto
 from mdpp_opt.ordering.base import FEASIBLE, OPTIMAL, Incumbent, OrderResult
 from mdpp_opt.ordering.enumeration import enumerate_orders
+from mdpp_opt.ordering.held_karp import held_karp
 from mdpp_opt.ordering.lower_bound import lower_bound
 from mdpp_opt.ordering.routing import routing
 
@@ -20,11 +21,12 @@ Solver = Callable[..., OrderResult]
 SOLVERS: dict[str, Solver] = {
     "auto": auto,
     "enumerate": enumerate_orders,
+    "held-karp": held_karp,
     "routing": routing,
 }
 """Every solver by its CLI name."""
 
-EXACT_SOLVERS: tuple[str, ...] = ("enumerate",)
+EXACT_SOLVERS: tuple[str, ...] = ("enumerate", "held-karp")
 """Solvers whose ``"optimal"`` result is proven (they must agree with each other)."""
 
 
@@ -53,6 +55,7 @@ __all__ = [
     "auto",
     "enumerate_orders",
     "get_solver",
+    "held_karp",
     "lower_bound",
     "routing",
 ]

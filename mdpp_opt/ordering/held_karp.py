@@ -1,0 +1,152 @@
+"""Held-Karp dynamic programming over subsets of tasks: exact, ``O(2^t t^2)`` time."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mdpp_opt.errors import SolverError
+from mdpp_opt.ordering.base import (
+    FEASIBLE,
+    OPTIMAL,
+    Incumbent,
+    OrderResult,
+    check_problem,
+    sequence_length,
+    task_nodes,
+    trivial_result,
+)
+
+MAX_TABLE_BYTES = 2**30
+"""The DP table may take at most this much memory (1 GiB: 22 tasks)."""
+
+
+def table_bytes(t: int) -> int:
+    """Bytes of the DP table for ``t`` tasks (``2^t x t`` float64) plus the largest temporary."""
+    return (1 << t) * t * 8 * 2
+
+
+def max_tasks(limit: int = MAX_TABLE_BYTES) -> int:
+    """Most tasks whose DP table fits in ``limit`` bytes."""
+    t = 1
+    while table_bytes(t + 1) <= limit:
+        t += 1
+    return t
+
+
+def held_karp(
+    cost: np.ndarray,
+    start: int,
+    end: int,
+    *,
+    time_limit: float | None = None,
+    seed: int = 0,
+    incumbent: Incumbent | None = None,
+) -> OrderResult:
+    """Shortest order of the tasks by dynamic programming over subsets.
+
+    Parameters
+    ----------
+    cost
+        ``(k, k)`` distance matrix F (need not be symmetric).
+    start, end
+        Fixed first and last nodes; equal for a closed tour.
+    time_limit
+        Ignored: the table is filled completely (a stop request still ends it early).
+    seed
+        Ignored: the method is deterministic.
+    incumbent
+        Receives the optimum. On a stop request the fill is abandoned between subset sizes
+        and a greedy nearest-neighbour order is returned as ``"feasible"``.
+
+    Returns
+    -------
+    OrderResult
+        An optimal order, status ``"optimal"``.
+
+    Raises
+    ------
+    SolverError
+        If the table would exceed :data:`MAX_TABLE_BYTES` (checked before allocating).
+
+    Notes
+    -----
+    Number the tasks ``0 .. t-1``; for a subset ``S`` of tasks and ``j`` in ``S`` let
+    ``D(S, j)`` be the length of the shortest path that leaves ``start``, visits exactly ``S``
+    and ends at ``j``. Then
+
+    .. math::
+
+        D(\\{j\\}, j) &= c(\\text{start}, j) \\\\
+        D(S, j) &= \\min_{i \\in S \\setminus \\{j\\}} D(S \\setminus \\{j\\}, i) + c(i, j) \\\\
+        L &= \\min_{j} D(T, j) + c(j, \\text{end})
+
+    with ``T`` all tasks. ``S`` is a bit mask; the table is filled one subset size at a time,
+    each size as a single numpy expression per ``j``. The order is recovered backwards by
+    re-evaluating the minimum, so no predecessor table is stored. See ``models/held_karp.md``.
+    """
+    del time_limit, seed
+    matrix = check_problem(cost, start, end)
+    trivial = trivial_result(matrix, start, end)
+    if trivial is not None:
+        if incumbent is not None:
+            incumbent.offer(trivial)
+        return trivial
+    tasks = task_nodes(matrix.shape[0], start, end)
+    t = len(tasks)
+    if table_bytes(t) > MAX_TABLE_BYTES:
+        raise SolverError(
+            f"held-karp needs {table_bytes(t) / 2**30:.1f} GiB for {t} tasks "
+            f"(limit {MAX_TABLE_BYTES / 2**30:.0f} GiB, at most {max_tasks()} tasks); "
+            "use cp-sat or routing"
+        )
+    c = matrix[np.ix_(tasks, tasks)]
+    from_start = matrix[start, tasks]
+    to_end = matrix[tasks, end]
+
+    size = 1 << t
+    table = np.full((size, t), np.inf)
+    singles = 1 << np.arange(t)
+    table[singles, np.arange(t)] = from_start
+    masks = np.arange(size, dtype=np.int64)
+    popcount = np.zeros(size, dtype=np.int8)
+    for bit in range(t):
+        popcount += ((masks >> bit) & 1).astype(np.int8)
+    for layer in range(2, t + 1):
+        if incumbent is not None and incumbent.stop_requested:
+            return _greedy(matrix, start, end, incumbent)
+        in_layer = masks[popcount == layer]
+        for j in range(t):
+            with_j = in_layer[(in_layer >> j) & 1 == 1]
+            previous = table[with_j ^ (1 << j)]  # (len, t): D(S \ {j}, i) for every i
+            table[with_j, j] = (previous + c[:, j]).min(axis=1)
+    final = table[size - 1] + to_end
+    last = int(np.argmin(final))
+    length_dp = float(final[last])
+    order = [last]
+    mask = size - 1
+    while mask != 1 << order[-1]:
+        j = order[-1]
+        mask ^= 1 << j
+        i = int(np.argmin(table[mask] + c[:, j]))
+        order.append(i)
+    sequence = (start, *(int(tasks[i]) for i in reversed(order)), end)
+    length = sequence_length(matrix, sequence)
+    assert abs(length - length_dp) <= 1e-9 * max(1.0, length)  # the walk-back is consistent
+    result = OrderResult(sequence, length, OPTIMAL, lower_bound=length)
+    if incumbent is not None:
+        incumbent.offer(result)
+    return result
+
+
+def _greedy(matrix: np.ndarray, start: int, end: int, incumbent: Incumbent) -> OrderResult:
+    """Nearest-neighbour order: what an interrupted fill returns."""
+    unvisited = set(task_nodes(matrix.shape[0], start, end).tolist())
+    sequence, here = [start], start
+    while unvisited:
+        here = min(unvisited, key=lambda node: (matrix[here, node], node))
+        unvisited.remove(here)
+        sequence.append(here)
+    sequence.append(end)
+    result = OrderResult(tuple(sequence), sequence_length(matrix, sequence), FEASIBLE)
+    incumbent.offer(result)
+    return result
