@@ -25,8 +25,9 @@ def table_bytes(t: int) -> int:
     return (1 << t) * t * 8 * 2
 
 
-def max_tasks(limit: int = MAX_TABLE_BYTES) -> int:
-    """Most tasks whose DP table fits in ``limit`` bytes."""
+def max_tasks(limit: int | None = None) -> int:
+    """Most tasks whose DP table fits in ``limit`` bytes (default :data:`MAX_TABLE_BYTES`)."""
+    limit = MAX_TABLE_BYTES if limit is None else limit
     t = 1
     while table_bytes(t + 1) <= limit:
         t += 1
