@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib
 import itertools
 
 import numpy as np
@@ -125,7 +126,8 @@ def test_bad_matrix_is_refused(bad: np.ndarray) -> None:
 
 
 def test_held_karp_memory_guard_refuses_before_allocating(monkeypatch: pytest.MonkeyPatch) -> None:
-    from mdpp_opt.ordering import held_karp as module
+    # The package re-exports the function under the module name; fetch the module itself.
+    module = importlib.import_module("mdpp_opt.ordering.held_karp")
 
     assert module.max_tasks() >= 18
     cost, start, end = problem(2, module.max_tasks() + 3, closed=False)
