@@ -55,14 +55,21 @@ class FreeSpace:
 
 
 def map_extent(instance: Instance) -> float:
-    """Largest coordinate span of everything in the instance (0 for a single point)."""
+    """Length scale of the instance: its largest coordinate span, never below what floats resolve.
+
+    The span is floored at ``1e-4`` of the largest absolute coordinate (a tiny map far from the
+    origin cannot be resolved finer than its coordinates' precision) and at ``1e-12``, below
+    which GEOS's arithmetic underflows (a map smaller than that is all one point).
+    """
     points = [*instance.terminals]
     for ring in instance.obstacles:
         points.extend(ring)
     if instance.boundary is not None:
         points.extend(instance.boundary)
     coords = np.asarray(points, dtype=float)
-    return float(np.max(coords.max(axis=0) - coords.min(axis=0)))
+    span = float(np.max(coords.max(axis=0) - coords.min(axis=0)))
+    scale = max(span, 1e-4 * float(np.abs(coords).max()))
+    return max(scale, 1e-12)
 
 
 def build_free_space(instance: Instance) -> FreeSpace:
@@ -75,7 +82,7 @@ def build_free_space(instance: Instance) -> FreeSpace:
         the boundary.
     """
     extent = map_extent(instance)
-    tolerance = RELATIVE_TOLERANCE * extent if extent > 0 else 1e-12
+    tolerance = RELATIVE_TOLERANCE * extent
     radius = instance.robot_radius
     obstacles = [shapely.Polygon(ring) for ring in instance.obstacles]
     blocked = shapely.unary_union(
@@ -126,7 +133,7 @@ def _enclosing_box(instance: Instance, extent: float, radius: float) -> shapely.
     points = np.asarray(
         [*instance.terminals, *(p for ring in instance.obstacles for p in ring)], dtype=float
     )
-    margin = max(extent, 1.0) + 4 * radius
+    margin = extent + 4 * radius
     (x0, y0), (x1, y1) = points.min(axis=0) - margin, points.max(axis=0) + margin
     return shapely.box(x0, y0, x1, y1)
 

@@ -118,8 +118,9 @@ def _tangent(
     d = towards - origin
     u, w = prev[at] - origin, nxt[at] - origin
     norm_d = np.hypot(d[:, 0], d[:, 1])
-    side_u = (d[:, 0] * u[:, 1] - d[:, 1] * u[:, 0]) / (norm_d * np.hypot(u[:, 0], u[:, 1]))
-    side_w = (d[:, 0] * w[:, 1] - d[:, 1] * w[:, 0]) / (norm_d * np.hypot(w[:, 0], w[:, 1]))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        side_u = (d[:, 0] * u[:, 1] - d[:, 1] * u[:, 0]) / (norm_d * np.hypot(u[:, 0], u[:, 1]))
+        side_w = (d[:, 0] * w[:, 1] - d[:, 1] * w[:, 0]) / (norm_d * np.hypot(w[:, 0], w[:, 1]))
     # towards == origin (a terminal on a corner) gives nan: keep it, zero-length pairs are free.
     split = ((side_u > TANGENT_TOLERANCE) & (side_w < -TANGENT_TOLERANCE)) | (
         (side_u < -TANGENT_TOLERANCE) & (side_w > TANGENT_TOLERANCE)

@@ -1,0 +1,67 @@
+"""Hypothesis strategy for small random maps with awkward features.
+
+Obstacles sit on an integer grid so that they often touch, overlap or share edges; terminals are
+drawn from random points, obstacle vertices and edge midpoints (on the boundary of an
+obstacle), so every awkward case the exact visibility rule must decide comes up often.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import shapely
+from hypothesis import strategies as st
+
+SHAPES = {
+    "square": [(0, 0), (2, 0), (2, 2), (0, 2)],
+    "bar": [(0, 0), (4, 0), (4, 1), (0, 1)],
+    "triangle": [(0, 0), (3, 0), (1, 2)],
+    "ell": [(0, 0), (3, 0), (3, 1), (1, 1), (1, 3), (0, 3)],
+    "cup": [(0, 0), (3, 0), (3, 3), (2, 3), (2, 1), (1, 1), (1, 3), (0, 3)],
+}
+
+
+@st.composite
+def obstacles(draw: st.DrawFn) -> list[list[tuple[float, float]]]:
+    count = draw(st.integers(0, 4))
+    result = []
+    for _ in range(count):
+        shape = SHAPES[draw(st.sampled_from(sorted(SHAPES)))]
+        dx, dy = draw(st.integers(0, 8)), draw(st.integers(0, 8))
+        flip = draw(st.booleans())
+        result.append([(dx + (y if flip else x), dy + (x if flip else y)) for x, y in shape])
+    return result
+
+
+@st.composite
+def map_instances(draw: st.DrawFn, max_tasks: int = 6, closed: bool | None = None) -> dict[str, Any]:
+    """Instance JSON data for a small valid-looking map (terminals outside obstacle interiors).
+
+    Terminals may still be unreachable (an enclosed pocket); callers skip those.
+    """
+    polygons = draw(obstacles())
+    blocked = shapely.unary_union([shapely.Polygon(p) for p in polygons]) if polygons else None
+    special = [p for poly in polygons for p in poly]
+    special += [
+        ((a[0] + b[0]) / 2, (a[1] + b[1]) / 2)
+        for poly in polygons
+        for a, b in zip(poly, poly[1:] + poly[:1], strict=True)
+    ]
+    coordinate = st.floats(0, 11, allow_nan=False, allow_infinity=False)
+    anywhere = st.tuples(coordinate, coordinate)
+    point = st.one_of(anywhere, st.sampled_from(special)) if special else anywhere
+
+    def free_point() -> tuple[float, float]:
+        candidate = draw(point)
+        if blocked is not None and blocked.contains(shapely.Point(candidate)):
+            candidate = draw(anywhere.filter(lambda p: not blocked.contains(shapely.Point(p))))
+        return candidate
+
+    start = free_point()
+    is_closed = draw(st.booleans()) if closed is None else closed
+    end = start if is_closed else free_point()
+    tasks = [free_point() for _ in range(draw(st.integers(1, max_tasks)))]
+    data: dict[str, Any] = {"start": start, "end": end, "tasks": tasks, "obstacles": polygons}
+    if draw(st.booleans()):
+        data["boundary"] = [(-1, -1), (12, -1), (12, 12), (-1, 12)]
+    return data

@@ -1,0 +1,48 @@
+"""Routing and the paper's enumeration agree on random maps (issue 2's cross-check)."""
+
+from __future__ import annotations
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from mdpp_opt.distances import distance_matrix
+from mdpp_opt.errors import UnreachableError
+from mdpp_opt.ordering import enumerate_orders, routing
+from mdpp_opt.readers.json_instance import instance_from_mapping
+from tests.random_maps import map_instances
+
+
+@settings(
+    max_examples=220,
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
+)
+@given(data=map_instances(max_tasks=6))
+def test_routing_matches_enumeration_on_random_maps(data: dict) -> None:
+    instance = instance_from_mapping(data)
+    try:
+        matrix = distance_matrix(instance)
+    except UnreachableError:
+        return  # an enclosed pocket: correctly refused, nothing to order
+    k = matrix.size
+    exact = enumerate_orders(matrix.distances, 0, k - 1)
+    heuristic = routing(matrix.distances, 0, k - 1, time_limit=2, solution_limit=200, bound=False)
+    assert sorted(heuristic.sequence[1:-1]) == list(range(1, k - 1))
+    assert heuristic.length == pytest.approx(exact.length, rel=1e-9, abs=1e-9)
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(data=map_instances(max_tasks=5, closed=True), extra=st.integers(0, 2))
+def test_closed_tours_agree_and_return_to_start(data: dict, extra: int) -> None:
+    data["tasks"] = data["tasks"] + [data["start"]] * extra  # tasks on the start itself
+    instance = instance_from_mapping(data)
+    try:
+        matrix = distance_matrix(instance)
+    except UnreachableError:
+        return
+    k = matrix.size
+    exact = enumerate_orders(matrix.distances, 0, k - 1)
+    heuristic = routing(matrix.distances, 0, k - 1, time_limit=2, solution_limit=200, bound=False)
+    assert heuristic.length == pytest.approx(exact.length, rel=1e-9, abs=1e-9)
+    assert matrix.distances[0, k - 1] == 0.0
