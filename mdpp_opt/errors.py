@@ -36,6 +36,22 @@ class SolverError(MdppError):
     """A solver was asked for something it cannot do (unknown name, too many tasks, bad limit)."""
 
 
+class OutputError(MdppError):
+    """An output file (plan, matrix, figure) cannot be written.
+
+    Parameters
+    ----------
+    message
+        One line naming the file and the reason.
+    element
+        The file at fault.
+    """
+
+    def __init__(self, message: str, element: str | None = None) -> None:
+        super().__init__(message)
+        self.element = element
+
+
 class SearchInterrupted(MdppError):  # noqa: N818 - it is a signal, not a failure
     """The search was interrupted (Ctrl-C); :attr:`plan` holds the best plan found, if any."""
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import stat
 from pathlib import Path
 
 from mdpp_opt.errors import InstanceError
@@ -57,24 +58,42 @@ def load_instance(path: str | os.PathLike[str], check: bool = True) -> Instance:
 
 
 def _read_text(file: Path) -> str:
+    """The file's text; anything but a readable regular UTF-8 file is an :class:`InstanceError`.
+
+    Only regular files are read: a FIFO would block forever and a device such as ``/dev/zero``
+    would never end, so both are refused before opening. At most :data:`MAX_FILE_BYTES` are
+    read even if the file grows meanwhile.
+    """
     try:
-        if file.is_dir():
+        info = file.stat()
+        if stat.S_ISDIR(info.st_mode):
             raise InstanceError(f"{file} is a directory, not an instance file", "file")
-        if file.stat().st_size > MAX_FILE_BYTES:
+        if not stat.S_ISREG(info.st_mode):
+            raise InstanceError(f"{file} is not a regular file", "file")
+        if info.st_size > MAX_FILE_BYTES:
             raise InstanceError(f"{file} is larger than {MAX_FILE_BYTES >> 20} MiB", "file")
-        data = file.read_bytes()
+        with file.open("rb") as stream:
+            data = stream.read(MAX_FILE_BYTES + 1)
     except FileNotFoundError:
         raise InstanceError(f"{file}: no such file", "file") from None
     except PermissionError:
         raise InstanceError(f"{file}: permission denied", "file") from None
+    except IsADirectoryError:
+        raise InstanceError(f"{file} is a directory, not an instance file", "file") from None
+    except ValueError:  # e.g. an embedded NUL byte in the name
+        raise InstanceError(f"{str(file)!r} is not a valid file name", "file") from None
     except OSError as exc:
-        raise InstanceError(f"{file}: cannot read ({exc.strerror})", "file") from None
+        raise InstanceError(f"{file}: cannot read ({exc.strerror or exc})", "file") from None
+    if len(data) > MAX_FILE_BYTES:
+        raise InstanceError(f"{file} is larger than {MAX_FILE_BYTES >> 20} MiB", "file")
     if not data.strip():
         raise InstanceError(f"{file} is empty", "file")
     try:
         return data.decode("utf-8-sig")
-    except UnicodeDecodeError:
-        raise InstanceError(f"{file} is not UTF-8 text", "file") from None
+    except UnicodeDecodeError as exc:
+        raise InstanceError(
+            f"{file} is not UTF-8 text (bad byte at offset {exc.start})", "file"
+        ) from None
 
 
 def _with_source(instance: Instance, source: str) -> Instance:

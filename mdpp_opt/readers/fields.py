@@ -12,6 +12,12 @@ from shapely.validation import explain_validity
 from mdpp_opt.errors import InstanceError
 from mdpp_opt.instance import Point, Ring
 
+MAX_MAGNITUDE = 1e12
+"""Largest coordinate (or radius) accepted. Squared distances of larger values lose all
+precision the geometric tolerances rely on (and overflow near 1e154), so they are refused
+rather than planned wrongly; 1e12 still holds any map in metres, even in geographic
+projections."""
+
 
 def parse_number(value: Any, element: str) -> float:
     """A finite real number, or an :class:`InstanceError` naming ``element``."""
@@ -20,6 +26,11 @@ def parse_number(value: Any, element: str) -> float:
     number = float(value)
     if not math.isfinite(number):
         raise InstanceError(f"{element} must be finite, got {value}", element)
+    if abs(number) > MAX_MAGNITUDE:
+        raise InstanceError(
+            f"{element} is too large, got {number:g} (at most {MAX_MAGNITUDE:g} in magnitude)",
+            element,
+        )
     return number
 
 

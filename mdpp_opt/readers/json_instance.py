@@ -76,7 +76,7 @@ def _parse_tasks(raw: Any) -> tuple[Task, ...]:
             if "xy" not in item:
                 raise InstanceError(f"{element} has no 'xy'", element)
             label = item.get("id")
-            if label is not None and not isinstance(label, str | int):
+            if label is not None and (isinstance(label, bool) or not isinstance(label, str | int)):
                 raise InstanceError(f"{element} id must be a string", element)
             tasks.append(
                 Task(parse_point(item["xy"], element), None if label is None else str(label))
