@@ -36,7 +36,7 @@ class Plan:
     instance
         Name of the instance planned.
     solver
-        Ordering solver that chose the order.
+        Ordering solver that chose the order (for ``auto``: ``"auto/<solver it ran>"``).
     status
         ``"optimal"`` when the order is proven shortest, else ``"feasible"``.
     length
@@ -109,6 +109,8 @@ def build_plan(
         path = [tuple(map(float, matrix.terminals[0]))]
     order = tuple(s - 1 for s in sequence[1:-1])
     length = float(sum(leg.length for leg in legs))
+    if result.solver is not None and result.solver != solver:
+        solver = f"{solver}/{result.solver}"
     return Plan(
         instance=name,
         solver=solver,

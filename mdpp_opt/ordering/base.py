@@ -44,12 +44,16 @@ class OrderResult:
         ``"optimal"`` when proven, else ``"feasible"``.
     lower_bound
         A proven lower bound on the optimal length, when one is known.
+    solver
+        The solver that produced the order, when a dispatcher (``auto``) chose it; ``None``
+        means the solver that was called.
     """
 
     sequence: tuple[int, ...]
     length: float
     status: str
     lower_bound: float | None = None
+    solver: str | None = None
 
 
 class Incumbent:
