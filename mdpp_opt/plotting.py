@@ -1,0 +1,468 @@
+"""Pictures of an instance and its plan (PNG or SVG), drawn with matplotlib's Agg canvas.
+
+The only module that imports matplotlib. It draws on a bare :class:`~matplotlib.figure.Figure`
+with an explicit Agg canvas rather than through ``pyplot``, so no GUI backend is ever chosen and
+no global figure state is kept between calls (the CLI and tests draw many figures in one process).
+
+What is drawn, back to front: the workspace boundary, the robot's configuration-space outline
+(obstacles inflated, boundary shrunk) when it has a radius, the obstacles, the path, the tasks,
+then start and end. Styles scale with the number of tasks so that a 1,000-task map stays
+readable: markers shrink, the line thins, tasks are coloured by visiting order and only every
+n-th one is labelled.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import shapely
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
+
+from mdpp_opt.instance import Instance
+from mdpp_opt.plan import Plan
+
+logger = logging.getLogger(__name__)
+
+PATH_GID = "mdpp-path"
+"""SVG id of the drawn route, so tools (and tests) can find it in the file."""
+
+FIGURE_FORMATS = (".png", ".svg")
+
+_OBSTACLE = "#6b7280"
+_OBSTACLE_EDGE = "#374151"
+_INFLATED = "#f3c98b"
+_INFLATED_EDGE = "#c47f17"
+_BOUNDARY = "#111827"
+_PATH = "#1d4ed8"
+_TASK = "#f59e0b"
+_START = "#16a34a"
+_END = "#dc2626"
+
+
+@dataclass(frozen=True)
+class _Style:
+    """Sizes for one density of tasks (points, in typographic points)."""
+
+    marker: float
+    line: float
+    font: float
+    inside_labels: bool
+    label_every: int
+    arrows: bool
+
+
+def _style(tasks: int, planned: bool) -> _Style:
+    """Choose sizes by the number of tasks: labels inside the markers while they fit."""
+    if tasks <= 30:
+        return _Style(marker=13, line=2.0, font=7, inside_labels=True, label_every=1, arrows=True)
+    if tasks <= 120:
+        return _Style(marker=5, line=1.2, font=6, inside_labels=False, label_every=1, arrows=False)
+    # Around 20 labels whatever the size, at round steps (10, 20, 50, 100, ...).
+    step = _round_step(tasks / 20)
+    return _Style(
+        marker=2.2 if tasks > 400 else 3.5,
+        line=0.5 if tasks > 400 else 0.8,
+        font=6,
+        inside_labels=False,
+        label_every=step if planned else 0,
+        arrows=False,
+    )
+
+
+def _round_step(raw: float) -> int:
+    magnitude = 10 ** math.floor(math.log10(max(raw, 1)))
+    for factor in (1, 2, 5, 10):
+        if raw <= factor * magnitude:
+            return int(factor * magnitude)
+    return int(10 * magnitude)
+
+
+def plot_instance(instance: Instance, plan: Plan | None = None) -> Figure:
+    """Draw ``instance`` and, if given, ``plan``.
+
+    Parameters
+    ----------
+    instance
+        The map and its terminals.
+    plan
+        A plan of ``instance``; without one, tasks are labelled by file index (or their id).
+
+    Returns
+    -------
+    Figure
+        A figure with an Agg canvas attached, ready for ``savefig``.
+    """
+    from mdpp_opt.freespace import build_free_space
+
+    xmin, ymin, xmax, ymax = _extent(instance, plan)
+    width, height = xmax - xmin, ymax - ymin
+    aspect = height / width if width > 0 else 1.0
+    # The legend sits right of the map and takes about 2.8 in; size the figure so the map's own
+    # aspect ratio fills the rest without blank bands above and below.
+    map_width = 7.0
+    map_height = min(max(map_width * aspect, 3.0), 11.0)
+    fig = Figure(figsize=(map_width + 2.8, map_height + 0.9), layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    ax.set_aspect("equal")
+    pad = 0.03 * max(width, height, 1e-9)
+    ax.set_xlim(xmin - pad, xmax + pad)
+    ax.set_ylim(ymin - pad, ymax + pad)
+    ax.tick_params(labelsize=7)
+    ax.grid(color="#e5e7eb", linewidth=0.5, zorder=0)
+    ax.set_axisbelow(True)
+
+    t = len(instance.tasks)
+    style = _style(t, plan is not None)
+    handles: list[object] = []
+
+    if instance.boundary is not None:
+        ring = np.asarray([*instance.boundary, instance.boundary[0]], dtype=float)
+        ax.plot(ring[:, 0], ring[:, 1], color=_BOUNDARY, linewidth=1.6, zorder=2)
+        handles.append(Line2D([], [], color=_BOUNDARY, linewidth=1.6, label="boundary"))
+
+    if instance.robot_radius > 0 and instance.metric == "euclidean":
+        free = build_free_space(instance)
+        _draw_outline(ax, free.region, instance.boundary is not None)
+        handles.append(
+            Patch(
+                facecolor=_INFLATED,
+                edgecolor=_INFLATED_EDGE,
+                linestyle="--",
+                label=f"robot radius {instance.robot_radius:g} margin",
+            )
+        )
+
+    for ring in instance.obstacles:
+        ax.fill(
+            *np.asarray(ring, dtype=float).T,
+            facecolor=_OBSTACLE,
+            edgecolor=_OBSTACLE_EDGE,
+            linewidth=0.6,
+            zorder=4,
+        )
+    if instance.obstacles:
+        handles.append(Patch(facecolor=_OBSTACLE, edgecolor=_OBSTACLE_EDGE, label="obstacle"))
+
+    if plan is not None:
+        _draw_path(ax, plan, style)
+        handles.append(Line2D([], [], color=_PATH, linewidth=style.line, label="path"))
+
+    handles.extend(_draw_tasks(ax, instance, plan, style))
+    handles.extend(_draw_terminals(ax, instance, style))
+
+    ax.legend(
+        handles=handles,
+        loc="upper left",
+        bbox_to_anchor=(1.01, 1.0),
+        fontsize=7,
+        frameon=False,
+        borderaxespad=0.0,
+    )
+    ax.set_title(_title(instance, plan), fontsize=10)
+    return fig
+
+
+def save_figure(instance: Instance, plan: Plan | None, path: str | os.PathLike[str]) -> None:
+    """Draw and write the figure; the format (PNG or SVG) follows the file's extension.
+
+    The file is written atomically, like every other output.
+    """
+    from mdpp_opt.writers.atomic import write_atomic
+
+    target = Path(path)
+    suffix = target.suffix.lower()
+    if suffix not in FIGURE_FORMATS:
+        raise ValueError(f"figure format must be one of {FIGURE_FORMATS}, got {suffix!r}")
+    logger.info("drawing %s", target)
+    fig = plot_instance(instance, plan)
+    import io
+
+    buffer = io.BytesIO()
+    # No timestamps in the files: the same plan gives the same bytes.
+    metadata = {"Date": None} if suffix == ".svg" else {"Software": "mdpp-opt"}
+    fig.savefig(buffer, format=suffix[1:], dpi=150, metadata=metadata)
+    write_atomic(target, buffer.getvalue())
+
+
+def _extent(instance: Instance, plan: Plan | None) -> tuple[float, float, float, float]:
+    points = [*instance.terminals]
+    if instance.boundary is not None:
+        points.extend(instance.boundary)
+    for ring in instance.obstacles:
+        points.extend(ring)
+    if plan is not None:
+        points.extend(plan.path)
+    coords = np.asarray(points, dtype=float)
+    (x0, y0), (x1, y1) = coords.min(axis=0), coords.max(axis=0)
+    r = instance.robot_radius
+    return float(x0 - r), float(y0 - r), float(x1 + r), float(y1 + r)
+
+
+def _draw_outline(ax: object, region: object, has_boundary: bool) -> None:
+    """Shade what the robot's centre cannot reach: inflated obstacles and the wall margin.
+
+    The free region's holes are the inflated obstacles; its exterior is the shrunk boundary
+    (without a boundary it is a far-away box, which is not drawn).
+    """
+    polygons = [g for g in getattr(region, "geoms", [region]) if isinstance(g, shapely.Polygon)]
+    for polygon in polygons:
+        for hole in polygon.interiors:
+            xy = np.asarray(hole.coords, dtype=float)
+            ax.fill(  # type: ignore[attr-defined]
+                xy[:, 0],
+                xy[:, 1],
+                facecolor=_INFLATED,
+                edgecolor=_INFLATED_EDGE,
+                linestyle="--",
+                linewidth=0.6,
+                zorder=3,
+            )
+        if has_boundary:
+            xy = np.asarray(polygon.exterior.coords, dtype=float)
+            ax.plot(  # type: ignore[attr-defined]
+                xy[:, 0], xy[:, 1], color=_INFLATED_EDGE, linestyle="--", linewidth=0.6, zorder=3
+            )
+
+
+def _draw_path(ax: object, plan: Plan, style: _Style) -> None:
+    xy = np.asarray(plan.path, dtype=float)
+    (line,) = ax.plot(  # type: ignore[attr-defined]
+        xy[:, 0],
+        xy[:, 1],
+        color=_PATH,
+        linewidth=style.line,
+        solid_joinstyle="round",
+        solid_capstyle="round",
+        alpha=0.9,
+        zorder=5,
+    )
+    line.set_gid(PATH_GID)
+    if style.arrows:
+        for leg in plan.legs:
+            _arrow_on_longest_segment(ax, np.asarray(leg.path, dtype=float), style)
+
+
+def _arrow_on_longest_segment(ax: object, xy: np.ndarray, style: _Style) -> None:
+    """One arrowhead per leg, mid-way along its longest straight piece: shows the direction."""
+    if len(xy) < 2:
+        return
+    steps = np.diff(xy, axis=0)
+    lengths = np.hypot(steps[:, 0], steps[:, 1])
+    k = int(np.argmax(lengths))
+    if lengths[k] == 0:
+        return
+    middle = xy[k] + 0.5 * steps[k]
+    tip = middle + 0.01 * steps[k]
+    ax.annotate(  # type: ignore[attr-defined]
+        "",
+        xy=tip,
+        xytext=middle,
+        arrowprops={
+            "arrowstyle": "-|>",
+            "color": _PATH,
+            "lw": 0,
+            "mutation_scale": 9 + 3 * style.line,
+        },
+        zorder=5,
+    )
+
+
+def _draw_tasks(ax: object, instance: Instance, plan: Plan | None, style: _Style) -> list[object]:
+    t = len(instance.tasks)
+    if t == 0:
+        return []
+    xy = np.asarray(instance.task_points, dtype=float)
+    handles: list[object] = []
+    if plan is not None:
+        rank = np.empty(t, dtype=int)
+        rank[list(plan.order)] = np.arange(1, t + 1)
+    else:
+        rank = np.arange(t)
+    coloured = plan is not None and not style.inside_labels
+    if coloured:
+        # Colour shows the order where numbers no longer fit: early tasks dark, late ones light.
+        drawn = ax.scatter(  # type: ignore[attr-defined]
+            xy[:, 0],
+            xy[:, 1],
+            c=rank,
+            cmap="plasma",
+            s=style.marker**2,
+            edgecolors="none",
+            zorder=6,
+        )
+        colorbar = ax.figure.colorbar(  # type: ignore[attr-defined]
+            drawn, ax=ax, shrink=0.5, pad=0.01, location="bottom", aspect=40
+        )
+        colorbar.set_label("visiting order", fontsize=7)
+        colorbar.ax.tick_params(labelsize=6)
+        handles.append(
+            Line2D(
+                [],
+                [],
+                marker="o",
+                linestyle="",
+                color="#a21caf",
+                markersize=5,
+                label="task (colour: visiting order)",
+            )
+        )
+    else:
+        ax.scatter(  # type: ignore[attr-defined]
+            xy[:, 0],
+            xy[:, 1],
+            s=style.marker**2,
+            color=_TASK,
+            edgecolors="#7c2d12" if style.inside_labels else "none",
+            linewidths=0.6,
+            zorder=6,
+        )
+        what = "visiting order" if plan is not None else "file index"
+        handles.append(
+            Line2D(
+                [],
+                [],
+                marker="o",
+                linestyle="",
+                color=_TASK,
+                markersize=6,
+                label=f"task (number: {what})" if style.label_every else "task",
+            )
+        )
+    if style.label_every:
+        _label_tasks(ax, instance, xy, rank, plan is not None, style)
+    return handles
+
+
+def _label_tasks(
+    ax: object,
+    instance: Instance,
+    xy: np.ndarray,
+    rank: np.ndarray,
+    planned: bool,
+    style: _Style,
+) -> None:
+    for i, (x, y) in enumerate(xy):
+        r = int(rank[i])
+        if planned and r % style.label_every and style.label_every > 1:
+            continue
+        if planned:
+            text = str(r)
+        else:
+            task_id = instance.tasks[i].id
+            text = task_id if task_id is not None else str(i)
+        if style.inside_labels and len(text) <= 3:
+            ax.annotate(  # type: ignore[attr-defined]
+                text,
+                (x, y),
+                ha="center",
+                va="center",
+                fontsize=style.font,
+                color="black",
+                fontweight="bold",
+                zorder=7,
+            )
+        else:
+            ax.annotate(  # type: ignore[attr-defined]
+                text,
+                (x, y),
+                xytext=(3, 3),
+                textcoords="offset points",
+                fontsize=style.font,
+                color="#111827",
+                zorder=7,
+                bbox={"boxstyle": "round,pad=0.1", "fc": "white", "ec": "none", "alpha": 0.7},
+            )
+
+
+def _draw_terminals(ax: object, instance: Instance, style: _Style) -> list[object]:
+    size = max(style.marker * 1.1, 8.0)
+    sx, sy = instance.start
+    if instance.closed:
+        ax.plot(  # type: ignore[attr-defined]
+            [sx],
+            [sy],
+            marker="*",
+            markersize=size * 1.3,
+            color=_START,
+            markeredgecolor="black",
+            markeredgewidth=0.6,
+            linestyle="",
+            zorder=8,
+        )
+        return [
+            Line2D(
+                [],
+                [],
+                marker="*",
+                color=_START,
+                markeredgecolor="black",
+                linestyle="",
+                markersize=9,
+                label="start = end (closed tour)",
+            )
+        ]
+    ex, ey = instance.end
+    ax.plot(  # type: ignore[attr-defined]
+        [sx],
+        [sy],
+        marker="s",
+        markersize=size,
+        color=_START,
+        markeredgecolor="black",
+        markeredgewidth=0.6,
+        linestyle="",
+        zorder=8,
+    )
+    ax.plot(  # type: ignore[attr-defined]
+        [ex],
+        [ey],
+        marker="D",
+        markersize=size,
+        color=_END,
+        markeredgecolor="black",
+        markeredgewidth=0.6,
+        linestyle="",
+        zorder=8,
+    )
+    return [
+        Line2D(
+            [],
+            [],
+            marker="s",
+            color=_START,
+            markeredgecolor="black",
+            linestyle="",
+            markersize=7,
+            label="start",
+        ),
+        Line2D(
+            [],
+            [],
+            marker="D",
+            color=_END,
+            markeredgecolor="black",
+            linestyle="",
+            markersize=7,
+            label="end",
+        ),
+    ]
+
+
+def _title(instance: Instance, plan: Plan | None) -> str:
+    t = len(instance.tasks)
+    head = f"{instance.name}: {t} task{'s' if t != 1 else ''}"
+    if plan is None:
+        return head
+    return f"{head}, length {plan.length:.6g} ({plan.solver}, {plan.status})"
+
+
+__all__ = ["FIGURE_FORMATS", "PATH_GID", "plot_instance", "save_figure"]

@@ -1,0 +1,136 @@
+"""Plan JSON (written by ``mdpp solve -o plan.json``) back to a :class:`~mdpp_opt.plan.Plan`.
+
+Used by ``mdpp plot --plan``: the plan is checked against the instance it is drawn on, so a plan
+of another map, a hand-edited order or a truncated file is refused with one line.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from mdpp_opt.errors import InstanceError
+from mdpp_opt.instance import Instance, Point, format_point
+from mdpp_opt.plan import Leg, Plan, Stop
+from mdpp_opt.readers.fields import parse_number, parse_point
+from mdpp_opt.readers.json_instance import decode_json
+
+
+def load_plan(path: str | os.PathLike[str], instance: Instance) -> Plan:
+    """Read a plan JSON file and check it fits ``instance``.
+
+    Raises
+    ------
+    InstanceError
+        With element ``"plan"``, for an unreadable or malformed file, or a plan of another
+        instance (name, task count, start or end differ).
+    """
+    file = Path(path)
+    try:
+        text = file.read_text(encoding="utf-8-sig")
+    except FileNotFoundError:
+        raise InstanceError(f"plan {file}: no such file", "plan") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        reason = getattr(exc, "strerror", None) or "not UTF-8 text"
+        raise InstanceError(f"plan {file}: cannot read ({reason})", "plan") from None
+    try:
+        return plan_from_mapping(decode_json(text), instance)
+    except InstanceError as exc:
+        raise InstanceError(f"plan {file}: {exc}", "plan") from None
+
+
+def plan_from_mapping(data: Any, instance: Instance) -> Plan:
+    """A checked :class:`Plan` from decoded plan JSON (see :func:`load_plan`)."""
+    if not isinstance(data, Mapping):
+        raise InstanceError("a plan must be a JSON object", "plan")
+    for key in ("instance", "solver", "status", "length", "order", "path"):
+        if key not in data:
+            raise InstanceError(f"no {key!r} field (is this a plan JSON?)", "plan")
+    name = data["instance"]
+    if name != instance.name:
+        raise InstanceError(f"plan is for instance {name!r}, not {instance.name!r}", "plan")
+    for key in ("solver", "status"):
+        if not isinstance(data[key], str):
+            raise InstanceError(f"{key!r} must be a string", "plan")
+    length = parse_number(data["length"], "length")
+    bound_raw = data.get("lower_bound")
+    lower_bound = None if bound_raw is None else parse_number(bound_raw, "lower_bound")
+    order = _order(data["order"], len(instance.tasks))
+    path = _points(data["path"], "path")
+    if not path:
+        raise InstanceError("'path' is empty", "plan")
+    for label, expected, got in (
+        ("start", instance.start, path[0]),
+        ("end", instance.end, path[-1]),
+    ):
+        if not _close(expected, got):
+            raise InstanceError(
+                f"path {'begins' if label == 'start' else 'ends'} at {format_point(got)}, "
+                f"but the instance's {label} is {format_point(expected)}",
+                "plan",
+            )
+    legs_raw = data.get("legs", [])
+    if not isinstance(legs_raw, list):
+        raise InstanceError("'legs' must be a list", "plan")
+    legs = tuple(_leg(leg, i) for i, leg in enumerate(legs_raw))
+    timings_raw = data.get("timings") or {}
+    if not isinstance(timings_raw, Mapping):
+        raise InstanceError("'timings' must be an object", "plan")
+    timings = {str(k): parse_number(v, f"timings {k}") for k, v in timings_raw.items()}
+    return Plan(
+        instance=name,
+        solver=data["solver"],
+        status=data["status"],
+        length=length,
+        lower_bound=lower_bound,
+        order=order,
+        path=path,
+        legs=legs,
+        timings=timings,
+    )
+
+
+def _order(raw: Any, tasks: int) -> tuple[int, ...]:
+    if not isinstance(raw, list) or not all(
+        isinstance(i, int) and not isinstance(i, bool) for i in raw
+    ):
+        raise InstanceError("'order' must be a list of task indices", "plan")
+    if sorted(raw) != list(range(tasks)):
+        raise InstanceError(
+            f"'order' must visit each of the instance's {tasks} tasks once "
+            f"(0 to {tasks - 1}), got {len(raw)} entries",
+            "plan",
+        )
+    return tuple(raw)
+
+
+def _points(raw: Any, element: str) -> tuple[Point, ...]:
+    if not isinstance(raw, list):
+        raise InstanceError(f"{element!r} must be a list of [x, y] points", "plan")
+    return tuple(parse_point(p, f"{element} point {i}") for i, p in enumerate(raw))
+
+
+def _leg(raw: Any, index: int) -> Leg:
+    where = f"leg {index}"
+    if not isinstance(raw, Mapping) or not {"from", "to", "length", "path"} <= set(raw):
+        raise InstanceError(f"{where} needs 'from', 'to', 'length' and 'path'", "plan")
+    return Leg(
+        _stop(raw["from"], where),
+        _stop(raw["to"], where),
+        parse_number(raw["length"], f"{where} length"),
+        _points(raw["path"], f"{where} path"),
+    )
+
+
+def _stop(raw: Any, where: str) -> Stop:
+    if raw in ("start", "end") or (isinstance(raw, int) and not isinstance(raw, bool)):
+        return raw
+    raise InstanceError(f"{where}: a stop is 'start', 'end' or a task index, got {raw!r}", "plan")
+
+
+def _close(a: Point, b: Point) -> bool:
+    # Plans are written with full float precision; allow only rounding by a hand editor.
+    return math.dist(a, b) <= 1e-6 * max(1.0, abs(a[0]), abs(a[1]))

@@ -1,0 +1,119 @@
+"""GeoJSON output (RFC 7946): plans and instances as FeatureCollections for QGIS or geojson.io.
+
+Every feature carries a ``role`` property, the same roles the GeoJSON instance reader knows
+(``boundary``, ``obstacle``, ``start``, ``end``, ``task``); a plan adds one ``path`` LineString.
+Polygon rings are closed and counter-clockwise, as RFC 7946 asks. Coordinates are the map's plane
+coordinates, written as they are: GeoJSON viewers show them as longitude/latitude.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+import shapely
+
+from mdpp_opt.instance import Instance, Point, Ring
+from mdpp_opt.plan import Plan
+
+
+def instance_to_geojson(instance: Instance) -> str:
+    """The instance as a GeoJSON FeatureCollection that the GeoJSON reader reads back equal."""
+    return _dump(_collection(instance, map_features(instance) + terminal_features(instance)))
+
+
+def plan_to_geojson(plan: Plan, instance: Instance) -> str:
+    """The plan as a GeoJSON FeatureCollection.
+
+    Features: the boundary and obstacles (so the file shows the whole map), the path as a
+    LineString with ``length``, ``solver``, ``status``, ``lower_bound`` and ``order``, and the
+    terminals as Points with their ``role`` and visit ``rank`` (start 0, the first task visited
+    1, ..., end ``t + 1``).
+    """
+    coordinates = [list(p) for p in plan.path]
+    if len(coordinates) == 1:
+        # A LineString needs two positions; a route that never moves is a zero-length one.
+        coordinates = coordinates * 2
+    path = _feature(
+        {"type": "LineString", "coordinates": coordinates},
+        {
+            "role": "path",
+            "instance": plan.instance,
+            "solver": plan.solver,
+            "status": plan.status,
+            "length": plan.length,
+            "lower_bound": plan.lower_bound,
+            "order": list(plan.order),
+        },
+    )
+    features = [*map_features(instance), path, *terminal_features(instance, plan.order)]
+    return _dump(_collection(instance, features))
+
+
+def map_features(instance: Instance) -> list[dict[str, Any]]:
+    """Boundary and obstacle polygons, obstacles numbered as in the instance."""
+    features = []
+    if instance.boundary is not None:
+        features.append(_feature(_polygon(instance.boundary), {"role": "boundary"}))
+    features.extend(
+        _feature(_polygon(ring), {"role": "obstacle", "index": i})
+        for i, ring in enumerate(instance.obstacles)
+    )
+    return features
+
+
+def terminal_features(
+    instance: Instance, order: tuple[int, ...] | None = None
+) -> list[dict[str, Any]]:
+    """Start, tasks in file order, end; with ``order``, each carries its visit ``rank``."""
+    ranks = {task: rank for rank, task in enumerate(order or (), start=1)}
+    last = len(instance.tasks) + 1
+
+    def point(xy: Point, properties: dict[str, Any]) -> dict[str, Any]:
+        return _feature({"type": "Point", "coordinates": list(xy)}, properties)
+
+    features = [point(instance.start, {"role": "start", **({"rank": 0} if order else {})})]
+    for i, task in enumerate(instance.tasks):
+        properties: dict[str, Any] = {"role": "task", "index": i}
+        if task.id is not None:
+            properties["id"] = task.id
+        if i in ranks:
+            properties["rank"] = ranks[i]
+        features.append(point(task.xy, properties))
+    if not instance.closed:
+        features.append(point(instance.end, {"role": "end", **({"rank": last} if order else {})}))
+    return features
+
+
+def _collection(instance: Instance, features: list[dict[str, Any]]) -> dict[str, Any]:
+    properties: dict[str, Any] = {"name": instance.name}
+    if instance.robot_radius:
+        properties["robot_radius"] = instance.robot_radius
+    # "properties" on the collection is a foreign member (RFC 7946 section 6.1): viewers ignore
+    # it, the reader takes the instance name and robot radius from it.
+    return {"type": "FeatureCollection", "properties": properties, "features": features}
+
+
+def _feature(geometry: dict[str, Any], properties: dict[str, Any]) -> dict[str, Any]:
+    return {"type": "Feature", "geometry": geometry, "properties": properties}
+
+
+def _polygon(ring: Ring) -> dict[str, Any]:
+    points = list(ring)
+    if not shapely.LinearRing(points).is_ccw:
+        # Right-hand rule (RFC 7946 section 3.1.6); keep the first vertex where it was.
+        points = [points[0], *points[:0:-1]]
+    closed = [list(p) for p in points] + [list(points[0])]
+    return {"type": "Polygon", "coordinates": [closed]}
+
+
+def _dump(data: dict[str, Any]) -> str:
+    """One feature per line: compact, yet readable and diffable."""
+    head = {key: value for key, value in data.items() if key != "features"}
+    lines = [json.dumps(head)[:-1] + ', "features": [']
+    features = data["features"]
+    lines.extend(
+        json.dumps(f) + ("," if i < len(features) - 1 else "") for i, f in enumerate(features)
+    )
+    lines.append("]}")
+    return "\n".join(lines) + "\n"
