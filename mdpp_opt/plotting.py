@@ -159,14 +159,8 @@ def plot_instance(instance: Instance, plan: Plan | None = None) -> Figure:
     handles.extend(_draw_tasks(ax, instance, plan, style))
     handles.extend(_draw_terminals(ax, instance, style))
 
-    ax.legend(
-        handles=handles,
-        loc="upper left",
-        bbox_to_anchor=(1.01, 1.0),
-        fontsize=7,
-        frameon=False,
-        borderaxespad=0.0,
-    )
+    # "outside" legends are laid out by the constrained layout, so long labels are never cut.
+    fig.legend(handles=handles, loc="outside right upper", fontsize=7, frameon=False)
     ax.set_title(_title(instance, plan), fontsize=10)
     return fig
 
