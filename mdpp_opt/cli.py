@@ -10,13 +10,16 @@ from __future__ import annotations
 import argparse
 import signal
 import sys
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
-from typing import NoReturn
+from typing import TYPE_CHECKING, NoReturn
 
 from mdpp_opt.errors import MdppError, SearchInterrupted
 from mdpp_opt.instance import Instance
+
+if TYPE_CHECKING:
+    from mdpp_opt.ordering.base import Incumbent
 
 EXIT_OK = 0
 EXIT_BAD_INPUT = 2
@@ -145,6 +148,8 @@ def _check_output(path: str | None, formats: tuple[str, ...], what: str) -> None
         raise UsageError(f"{what} {path!r} must end in {' or '.join(formats)}")
     if not file.parent.is_dir() and str(file.parent) != "":
         raise UsageError(f"{what} {path!r}: directory {str(file.parent)!r} does not exist")
+    if file.is_dir():
+        raise UsageError(f"{what} {path!r} is a directory")
 
 
 def run_solve(args: argparse.Namespace) -> int:
@@ -156,7 +161,7 @@ def run_solve(args: argparse.Namespace) -> int:
     _check_output(args.plot, FIGURE_FORMATS, "figure file")
     instance = load_instance(args.instance)
     incumbent = Incumbent()
-    with _stop_on_interrupt(incumbent.request_stop):
+    with _stop_on_interrupt(incumbent):
         plan = solve(
             instance,
             solver=args.solver,
@@ -196,16 +201,20 @@ def _write_plan_outputs(args: argparse.Namespace, instance: Instance, plan: obje
 
 
 @contextmanager
-def _stop_on_interrupt(request_stop: Callable[[], None]) -> Iterator[None]:
-    """First Ctrl-C asks the search to stop and keep its best; a second one aborts."""
+def _stop_on_interrupt(incumbent: Incumbent) -> Iterator[None]:
+    """First Ctrl-C asks the search to stop and keep its best; a second one aborts.
+
+    Before the search has begun (free space, visibility graph, F) there is no best to keep, so
+    Ctrl-C aborts at once: ``main`` reports it and nothing is written.
+    """
     presses = 0
 
     def handler(signum: int, frame: object) -> None:
         nonlocal presses
         presses += 1
-        if presses > 1:
+        if presses > 1 or not incumbent.searching:
             raise KeyboardInterrupt
-        request_stop()
+        incumbent.request_stop()
 
     try:
         previous = signal.signal(signal.SIGINT, handler)

@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
+import math
 import time
 
 from mdpp_opt.distances import distance_matrix
-from mdpp_opt.errors import SolverError
+from mdpp_opt.errors import SearchInterrupted, SolverError
 from mdpp_opt.instance import Instance
 from mdpp_opt.ordering import get_solver
 from mdpp_opt.ordering.base import Incumbent
@@ -43,22 +44,48 @@ def solve(
     SolverError
         For an unknown solver, a bad time limit, or a size the solver refuses.
     """
-    if time_limit is not None and not time_limit > 0:
-        raise SolverError(f"time limit must be positive, got {time_limit:g}")
+    if time_limit is not None and (
+        isinstance(time_limit, bool)
+        or not isinstance(time_limit, int | float)
+        or not 0 < time_limit < math.inf
+    ):
+        raise SolverError(f"time limit must be a positive number of seconds, got {time_limit!r}")
     order_solver = get_solver(solver)
     started = time.perf_counter()
     timings: dict[str, float] = {}
     matrix = distance_matrix(instance, timings=timings)
     distances_done = time.perf_counter()
     cost = metric_cost(matrix.distances, instance.metric)
+    if incumbent is not None:
+        if incumbent.stop_requested:
+            # Stopped before any order exists: there is no plan to return.
+            raise SearchInterrupted("stopped before the search began; nothing written")
+        incumbent.start_search()
     result = order_solver(
         cost, 0, matrix.size - 1, time_limit=time_limit, seed=seed, incumbent=incumbent
     )
+    _check_sequence(result.sequence, matrix.size, solver)
     ordering_done = time.perf_counter()
     timings["ordering"] = ordering_done - distances_done
     plan = build_plan(instance.name, solver, result, matrix, cost, timings)
     timings["total"] = time.perf_counter() - started
     return _with_timings(plan, timings)
+
+
+def _check_sequence(sequence: tuple[int, ...], k: int, solver: str) -> None:
+    """Refuse to build a plan from an order that is not start, every task once, end.
+
+    Every solver promises this; checking it here (``O(k)``) means an interrupted or faulty
+    search can never produce a plan file that silently skips or repeats a task.
+    """
+    inner = sorted(sequence[1:-1])
+    if (
+        len(sequence) < 2
+        or sequence[0] != 0
+        or sequence[-1] != k - 1
+        or inner != list(range(1, k - 1))
+    ):
+        raise SolverError(f"solver {solver!r} returned an invalid order of the {k - 2} tasks")
 
 
 def _with_timings(plan: Plan, timings: dict[str, float]) -> Plan:

@@ -66,6 +66,7 @@ class Incumbent:
     def __init__(self) -> None:
         self._lock = threading.Lock()
         self._stop = threading.Event()
+        self._searching = threading.Event()
         self.best: OrderResult | None = None
 
     def offer(self, result: OrderResult) -> None:
@@ -76,6 +77,18 @@ class Incumbent:
 
     def request_stop(self) -> None:
         self._stop.set()
+
+    def start_search(self) -> None:
+        """Mark that the ordering search has begun (set by :func:`mdpp_opt.solve.solve`).
+
+        Before it, there is nothing to keep: an interrupt should abort outright rather than
+        ask a search that has not started to return its best order.
+        """
+        self._searching.set()
+
+    @property
+    def searching(self) -> bool:
+        return self._searching.is_set()
 
     @property
     def stop_requested(self) -> bool:

@@ -50,7 +50,8 @@ def enumerate_orders(
     start, end
         Fixed first and last nodes; equal for a closed tour.
     time_limit
-        Ignored: the search always runs to completion (at most ``10!`` orders, a few seconds).
+        Seconds for the search (``None``: no limit; at most ``10!`` orders take about a
+        second). When it runs out, the best order so far is returned as ``"feasible"``.
     seed
         Ignored: the method is deterministic.
     incumbent
@@ -78,7 +79,8 @@ def enumerate_orders(
     prefix of the first ``t - 7`` tasks is extended by one vectorised block holding all ``7!``
     orders of the remaining tasks, so memory stays bounded. See ``models/enumeration.md``.
     """
-    del time_limit, seed  # exhaustive and deterministic by definition
+    del seed  # deterministic by definition
+    deadline = math.inf if time_limit is None else time.monotonic() + float(time_limit)
     matrix = check_problem(cost, start, end)
     trivial = trivial_result(matrix, start, end)
     if trivial is not None:
@@ -110,9 +112,9 @@ def enumerate_orders(
         if q[j] < best_length:
             best_length = float(q[j])
             best_sequence = (*head, *map(int, orders[j]), end)
-        if incumbent is not None and time.monotonic() - last_poll > 0.2:
+        if time.monotonic() - last_poll > 0.2:
             last_poll = time.monotonic()
-            if incumbent.stop_requested:
+            if (incumbent is not None and incumbent.stop_requested) or last_poll > deadline:
                 stopped = True
                 break
     if stopped:

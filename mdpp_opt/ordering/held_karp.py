@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import math
+import time
+
 import numpy as np
 
 from mdpp_opt.errors import SolverError
@@ -52,7 +55,8 @@ def held_karp(
     start, end
         Fixed first and last nodes; equal for a closed tour.
     time_limit
-        Ignored: the table is filled completely (a stop request still ends it early).
+        Seconds for the fill (``None``: no limit). Like a stop request, running out of time
+        abandons the fill between subset sizes and returns the greedy order as ``"feasible"``.
     seed
         Ignored: the method is deterministic.
     incumbent
@@ -85,7 +89,8 @@ def held_karp(
     each size as a single numpy expression per ``j``. The order is recovered backwards by
     re-evaluating the minimum, so no predecessor table is stored. See ``models/held_karp.md``.
     """
-    del time_limit, seed
+    del seed
+    deadline = math.inf if time_limit is None else time.monotonic() + float(time_limit)
     matrix = check_problem(cost, start, end)
     trivial = trivial_result(matrix, start, end)
     if trivial is not None:
@@ -113,7 +118,7 @@ def held_karp(
     for bit in range(t):
         popcount += ((masks >> bit) & 1).astype(np.int8)
     for layer in range(2, t + 1):
-        if incumbent is not None and incumbent.stop_requested:
+        if (incumbent is not None and incumbent.stop_requested) or time.monotonic() > deadline:
             return _greedy(matrix, start, end, incumbent)
         in_layer = masks[popcount == layer]
         for j in range(t):
@@ -139,7 +144,7 @@ def held_karp(
     return result
 
 
-def _greedy(matrix: np.ndarray, start: int, end: int, incumbent: Incumbent) -> OrderResult:
+def _greedy(matrix: np.ndarray, start: int, end: int, incumbent: Incumbent | None) -> OrderResult:
     """Nearest-neighbour order: what an interrupted fill returns."""
     unvisited = set(task_nodes(matrix.shape[0], start, end).tolist())
     sequence, here = [start], start
@@ -149,5 +154,6 @@ def _greedy(matrix: np.ndarray, start: int, end: int, incumbent: Incumbent) -> O
         sequence.append(here)
     sequence.append(end)
     result = OrderResult(tuple(sequence), sequence_length(matrix, sequence), FEASIBLE)
-    incumbent.offer(result)
+    if incumbent is not None:
+        incumbent.offer(result)
     return result

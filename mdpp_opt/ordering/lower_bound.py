@@ -9,6 +9,7 @@ from __future__ import annotations
 import itertools
 import math
 import time
+from collections.abc import Callable
 
 import numpy as np
 
@@ -116,6 +117,7 @@ def lower_bound(
     time_limit: float | None = 1.0,
     upper: float | None = None,
     max_iterations: int = 10_000,
+    should_stop: Callable[[], bool] | None = None,
 ) -> float:
     """A proven lower bound on the shortest order from ``start`` through every task to ``end``.
 
@@ -133,6 +135,8 @@ def lower_bound(
         Length of a known route (sharpens the step size); a nearest-neighbour route if omitted.
     max_iterations
         Hard cap on subgradient iterations.
+    should_stop
+        Polled every iteration; when it returns true (Ctrl-C) the best bound so far is returned.
 
     Returns
     -------
@@ -186,6 +190,8 @@ def lower_bound(
         if norm == 0.0 or best >= upper - 1e-12 * max(1.0, upper):
             break  # the 1-tree is a tour: the bound is the optimum
         if multiplier < _MIN_MULTIPLIER or time.monotonic() > deadline:
+            break
+        if should_stop is not None and should_stop():
             break
         direction = (1 - _MOMENTUM) * gradient + _MOMENTUM * previous
         step = multiplier * max(upper - weight, 1e-9 * max(1.0, upper)) / norm

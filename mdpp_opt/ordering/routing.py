@@ -14,7 +14,7 @@ import time
 import numpy as np
 from ortools.constraint_solver import pywrapcp, routing_enums_pb2
 
-from mdpp_opt.errors import SolverError
+from mdpp_opt.errors import SearchInterrupted, SolverError
 from mdpp_opt.ordering.base import (
     FEASIBLE,
     OPTIMAL,
@@ -103,7 +103,9 @@ def routing(
     start, end
         Fixed first and last nodes; equal for a closed tour.
     time_limit
-        Wall-clock seconds for the search; ``None`` gives :func:`default_time_limit`.
+        Wall-clock seconds for the search and the lower bound together (the bound gets at most
+        a quarter); ``None`` gives the search :func:`default_time_limit` and the bound
+        :func:`~mdpp_opt.ordering.lower_bound.routing_bound_time` on top.
     seed
         Unused: OR-Tools' local search has no random choices. A search bounded by
         ``solution_limit`` (not by wall time) is therefore repeatable; one bounded by wall time
@@ -151,8 +153,18 @@ def routing(
     params = pywrapcp.DefaultRoutingSearchParameters()
     params.first_solution_strategy = _FIRST_SOLUTION.PATH_CHEAPEST_ARC
     params.local_search_metaheuristic = _METAHEURISTIC.GUIDED_LOCAL_SEARCH
-    # Building the model above counts against the caller's limit.
-    remaining = max(0.05, limit - (time.monotonic() - began))
+    # Building the model above counts against the caller's limit; so does the lower bound
+    # computed after the search when the caller set the limit (so ``--time-limit`` bounds the
+    # whole ordering phase): it gets at most a quarter of it.
+    bound_seconds = 0.0
+    if bound:
+        from mdpp_opt.ordering.lower_bound import routing_bound_time
+
+        bound_seconds = routing_bound_time(k)
+        if time_limit is not None:
+            bound_seconds = min(bound_seconds, 0.25 * limit)
+    reserved = bound_seconds if time_limit is not None else 0.0
+    remaining = max(0.05, limit - reserved - (time.monotonic() - began))
     params.time_limit.FromMilliseconds(int(remaining * 1000))
     if solution_limit is not None:
         params.solution_limit = int(solution_limit)
@@ -178,14 +190,23 @@ def routing(
     model.AddAtSolutionCallback(on_solution)
     solution = _solve_interruptibly(model, params, incumbent)
     if solution is None:
+        if incumbent is not None and incumbent.stop_requested:
+            raise SearchInterrupted("stopped before the first route was found; nothing written")
         raise SolverError(f"OR-Tools routing found no route (status {model.status()})")
     sequence = _route(model, manager, solution.Value)
     length = sequence_length(matrix, sequence)
     lower: float | None = None
-    if bound:
-        from mdpp_opt.ordering.lower_bound import lower_bound, routing_bound_time
+    stopped = incumbent is not None and incumbent.stop_requested
+    if bound and not stopped:  # after a stop request the caller wants the route now
+        from mdpp_opt.ordering.lower_bound import lower_bound
 
-        lower = min(length, lower_bound(matrix, start, end, time_limit=routing_bound_time(k)))
+        if time_limit is not None:
+            bound_seconds = max(0.05, min(bound_seconds, limit - (time.monotonic() - began)))
+        should_stop = (lambda: incumbent.stop_requested) if incumbent is not None else None
+        lower = min(
+            length,
+            lower_bound(matrix, start, end, time_limit=bound_seconds, should_stop=should_stop),
+        )
     proven = lower is not None and length - lower <= 1e-9 * max(1.0, abs(length))
     result = OrderResult(sequence, length, OPTIMAL if proven else FEASIBLE, lower_bound=lower)
     if incumbent is not None:
