@@ -11,6 +11,7 @@ from collections.abc import Callable
 from mdpp_opt.errors import SolverError
 from mdpp_opt.ordering.auto import auto
 from mdpp_opt.ordering.base import FEASIBLE, OPTIMAL, Incumbent, OrderResult
+from mdpp_opt.ordering.cp_sat import cp_sat
 from mdpp_opt.ordering.enumeration import enumerate_orders
 from mdpp_opt.ordering.held_karp import held_karp
 from mdpp_opt.ordering.lower_bound import lower_bound
@@ -21,12 +22,13 @@ Solver = Callable[..., OrderResult]
 SOLVERS: dict[str, Solver] = {
     "auto": auto,
     "enumerate": enumerate_orders,
+    "cp-sat": cp_sat,
     "held-karp": held_karp,
     "routing": routing,
 }
 """Every solver by its CLI name."""
 
-EXACT_SOLVERS: tuple[str, ...] = ("enumerate", "held-karp")
+EXACT_SOLVERS: tuple[str, ...] = ("enumerate", "held-karp", "cp-sat")
 """Solvers whose ``"optimal"`` result is proven (they must agree with each other)."""
 
 
@@ -53,6 +55,7 @@ __all__ = [
     "OrderResult",
     "Solver",
     "auto",
+    "cp_sat",
     "enumerate_orders",
     "get_solver",
     "held_karp",
