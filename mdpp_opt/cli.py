@@ -46,7 +46,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
-        return int(args.run(args) or EXIT_OK)
+        from mdpp_opt.progress import reporting
+
+        # Progress lines (stderr on a terminal) or the --verbose log, for this command only.
+        with reporting(getattr(args, "verbose", 0), getattr(args, "quiet", False)):
+            return int(args.run(args) or EXIT_OK)
     except SearchInterrupted as exc:
         print(f"interrupted: {exc}", file=sys.stderr)
         return EXIT_INTERRUPTED
@@ -90,16 +94,33 @@ def build_parser() -> argparse.ArgumentParser:
         "--json", action="store_true", help="print the plan JSON instead of a summary"
     )
     solve.add_argument("-q", "--quiet", action="store_true", help="print nothing on success")
+    _verbose_argument(solve)
     solve.set_defaults(run=run_solve)
 
     matrix = commands.add_parser(
         "matrix",
-        help="write the terminal distance matrix F",
-        description="Write F: rows and columns start, tasks in file order, end.",
-        epilog="example: mdpp matrix instances/paper.json -o F.csv",
+        help="write the terminal distance matrix F (or the paper's E/F over all nodes)",
+        description=MATRIX_DESCRIPTION,
+        epilog=(
+            "examples:\n  mdpp matrix instances/paper.json -o F.csv\n"
+            "  mdpp matrix instances/paper.json --all-nodes --which E -o E.csv"
+        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     _instance_argument(matrix)
     matrix.add_argument("-o", "--output", required=True, metavar="FILE", help=".csv or .npy")
+    matrix.add_argument(
+        "--all-nodes",
+        action="store_true",
+        help="the paper's n x n matrix over every node (obstacle vertices, start, tasks, end)",
+    )
+    matrix.add_argument(
+        "--which",
+        choices=("E", "F"),
+        default=None,
+        help="with --all-nodes: E (direct visibility, inf where blocked) or F (default)",
+    )
+    _verbosity_arguments(matrix)
     matrix.set_defaults(run=run_matrix)
 
     validate = commands.add_parser(
@@ -109,8 +130,29 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="example: mdpp validate instances/paper.json",
     )
     _instance_argument(validate)
+    _verbosity_arguments(validate)
     validate.set_defaults(run=run_validate)
+    _add_plot_command(commands)
+    _add_generate_command(commands)
     return parser
+
+
+def _verbose_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "-v",
+        "--verbose",
+        action="count",
+        default=0,
+        help="log what happens on stderr (-vv: more detail)",
+    )
+
+
+def _verbosity_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--quiet`` (no progress, no message on success) and ``--verbose``."""
+    parser.add_argument(
+        "-q", "--quiet", action="store_true", help="no progress lines, nothing printed on success"
+    )
+    _verbose_argument(parser)
 
 
 def _instance_argument(parser: argparse.ArgumentParser) -> None:
@@ -275,14 +317,25 @@ def run_matrix(args: argparse.Namespace) -> int:
     from mdpp_opt.writers.atomic import write_atomic
 
     _check_output(args.output, MATRIX_FORMATS, "matrix file")
+    if args.which is not None and not args.all_nodes:
+        raise UsageError("mdpp matrix: --which needs --all-nodes (without it the matrix is F)")
     instance = load_instance(args.instance)
-    matrix = distance_matrix(instance)
+    if args.all_nodes:
+        from mdpp_opt.all_nodes import all_node_matrix
+
+        which = args.which or "F"
+        _stage(f"computing the paper's {which} over every node...")
+        labels, values = all_node_matrix(instance, which)
+    else:
+        _stage("building visibility graph and distances...")
+        matrix = distance_matrix(instance)
+        labels, values = matrix.labels, matrix.distances
     if args.output.lower().endswith(".npy"):
         buffer = io.BytesIO()
-        np.save(buffer, np.asarray(matrix.distances))
+        np.save(buffer, np.asarray(values))
         write_atomic(args.output, buffer.getvalue())
     else:
-        write_atomic(args.output, matrix_to_csv(matrix.labels, matrix.distances))
+        write_atomic(args.output, matrix_to_csv(labels, values))
     return EXIT_OK
 
 
@@ -306,11 +359,161 @@ def run_validate(args: argparse.Namespace) -> int:
     from mdpp_opt.readers import load_instance
 
     instance = load_instance(args.instance)
+    _stage("building visibility graph and distances...")
     matrix = distance_matrix(instance)
-    print(
-        f"ok: {instance.name}: {len(instance.tasks)} tasks, {len(instance.obstacles)} obstacles, "
-        f"every task reachable ({matrix.edges} visibility edges)"
+    if not args.quiet:
+        print(
+            f"ok: {instance.name}: {len(instance.tasks)} tasks, "
+            f"{len(instance.obstacles)} obstacles, "
+            f"every task reachable ({matrix.edges} visibility edges)"
+        )
+    return EXIT_OK
+
+
+def _stage(message: str) -> None:
+    """Announce a long step (a progress line on a terminal, see :mod:`mdpp_opt.progress`)."""
+    import logging
+
+    from mdpp_opt.progress import stage
+
+    stage(logging.getLogger("mdpp_opt.cli"), message)
+
+
+MATRIX_DESCRIPTION = """\
+Write the terminal distance matrix F: shortest collision-free distances between the start,
+the tasks in file order and the end (rows and columns in that order; labels start, task 0,
+..., end). CSV files have a header row and a label column; unreachable entries are inf.
+
+With --all-nodes, write instead the paper's own n x n matrix over every node, numbered
+(0-based, the order of the rows and columns):
+  1. every obstacle vertex in file order: obstacle 0's vertices, then obstacle 1's, ...
+     (labels "obstacle i vertex j"; a repeated closing vertex is not counted),
+  2. start, 3. the tasks in file order (task 0, ...), 4. end (repeated for a closed tour).
+--which E gives the visibility matrix E (Euclidean length where the segment stays in free
+space, inf where an obstacle blocks it; paper eqs. 1-5), --which F (default) the shortest
+distances by Dijkstra over E. Only for point robots (robot_radius 0) and up to 2000 nodes."""
+
+
+def _add_plot_command(commands: argparse._SubParsersAction) -> None:
+    plot = commands.add_parser(
+        "plot",
+        help="draw an instance and, optionally, a plan",
+        description=(
+            "Draw the map (boundary, obstacles, the robot-radius margin), start, end and tasks; "
+            "with --plan also the route, tasks numbered by visiting order. Without a plan tasks "
+            "are labelled by file index (or id). Large task lists are coloured by order instead."
+        ),
+        epilog=(
+            "example: mdpp solve instances/maze.json -o plan.json && "
+            "mdpp plot instances/maze.json --plan plan.json -o maze.png"
+        ),
     )
+    _instance_argument(plot)
+    plot.add_argument("--plan", metavar="PLAN", help="a plan JSON of this instance (mdpp solve -o)")
+    plot.add_argument("-o", "--output", required=True, metavar="FIG", help=".png or .svg")
+    _verbosity_arguments(plot)
+    plot.set_defaults(run=run_plot)
+
+
+def run_plot(args: argparse.Namespace) -> int:
+    from mdpp_opt.plotting import save_figure
+    from mdpp_opt.readers import load_instance
+
+    _check_output(args.output, FIGURE_FORMATS, "figure file")
+    instance = load_instance(args.instance)
+    plan = None
+    if args.plan is not None:
+        from mdpp_opt.readers.plan_json import load_plan
+
+        plan = load_plan(args.plan, instance)
+    _stage(f"drawing {args.output}...")
+    save_figure(instance, plan, args.output)
+    return EXIT_OK
+
+
+INSTANCE_FORMATS = (".json", ".geojson")
+
+
+def _add_generate_command(commands: argparse._SubParsersAction) -> None:
+    from mdpp_opt.generate import KINDS
+
+    generate = commands.add_parser(
+        "generate",
+        help="write a random valid instance",
+        description=(
+            "Write a random instance whose start, end and tasks all lie in free space and are "
+            "reachable. The same arguments and seed always give the same file. Kinds: convex "
+            "and nonconvex polygons on a jittered grid; warehouse: shelves in touching pairs "
+            "with pick points in the aisles and a closed tour from the dock."
+        ),
+        epilog="example: mdpp generate --obstacles 30 --tasks 200 --seed 1 -o random.json",
+    )
+    generate.add_argument(
+        "--obstacles", type=_count, required=True, metavar="N", help="obstacles (shelves)"
+    )
+    generate.add_argument("--tasks", type=_count, required=True, metavar="T", help="task points")
+    generate.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    generate.add_argument(
+        "--robot-radius", type=_radius, default=0.0, metavar="R", help="robot radius (default 0)"
+    )
+    generate.add_argument(
+        "--kind", choices=KINDS, default="convex", help="layout of the obstacles (default convex)"
+    )
+    generate.add_argument("--name", help="instance name (default: spelled from the arguments)")
+    generate.add_argument(
+        "-o", "--output", required=True, metavar="FILE", help="instance file (.json or .geojson)"
+    )
+    _verbosity_arguments(generate)
+    generate.set_defaults(run=run_generate)
+
+
+def _count(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+    if not 0 <= value <= 100_000:
+        raise argparse.ArgumentTypeError(f"must be between 0 and 100000, got {text}")
+    return value
+
+
+def _radius(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not 0 <= value <= 1000:
+        raise argparse.ArgumentTypeError(f"must be between 0 and 1000, got {text}")
+    return value
+
+
+def run_generate(args: argparse.Namespace) -> int:
+    from mdpp_opt.generate import generate_instance
+    from mdpp_opt.writers.atomic import write_atomic
+
+    _check_output(args.output, INSTANCE_FORMATS, "instance file")
+    _stage(f"generating {args.kind} instance ({args.obstacles} obstacles, {args.tasks} tasks)...")
+    instance = generate_instance(
+        args.obstacles,
+        args.tasks,
+        seed=args.seed,
+        robot_radius=args.robot_radius,
+        kind=args.kind,
+        name=args.name,
+    )
+    if args.output.lower().endswith(".geojson"):
+        from mdpp_opt.writers.plan_geojson import instance_to_geojson
+
+        write_atomic(args.output, instance_to_geojson(instance))
+    else:
+        from mdpp_opt.writers.instance_json import instance_to_json
+
+        write_atomic(args.output, instance_to_json(instance))
+    if not args.quiet:
+        print(
+            f"wrote {args.output}: {instance.name}, {len(instance.obstacles)} obstacles, "
+            f"{len(instance.tasks)} tasks"
+        )
     return EXIT_OK
 
 

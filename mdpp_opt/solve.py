@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 
@@ -12,6 +13,9 @@ from mdpp_opt.ordering import get_solver
 from mdpp_opt.ordering.base import Incumbent
 from mdpp_opt.ordering.metric import metric_cost
 from mdpp_opt.plan import Plan, build_plan
+from mdpp_opt.progress import stage
+
+logger = logging.getLogger(__name__)
 
 
 def solve(
@@ -53,6 +57,12 @@ def solve(
     order_solver = get_solver(solver)
     started = time.perf_counter()
     timings: dict[str, float] = {}
+    stage(
+        logger,
+        "building visibility graph and distances (%d obstacles, %d tasks)...",
+        len(instance.obstacles),
+        len(instance.tasks),
+    )
     matrix = distance_matrix(instance, timings=timings)
     distances_done = time.perf_counter()
     cost = metric_cost(matrix.distances, instance.metric)
@@ -61,6 +71,13 @@ def solve(
             # Stopped before any order exists: there is no plan to return.
             raise SearchInterrupted("stopped before the search began; nothing written")
         incumbent.start_search()
+    stage(
+        logger,
+        "ordering %d tasks with %s (time limit %s)...",
+        len(instance.tasks),
+        solver,
+        "the solver's default" if time_limit is None else f"{time_limit:g} s",
+    )
     result = order_solver(
         cost, 0, matrix.size - 1, time_limit=time_limit, seed=seed, incumbent=incumbent
     )
