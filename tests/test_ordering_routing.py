@@ -8,10 +8,10 @@ import time
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
-from test_ordering_exact import assert_valid, instances, problem
 
 from mdpp_opt.ordering import Incumbent, get_solver
 from mdpp_opt.ordering.routing import integer_costs
+from tests.test_ordering_exact import assert_valid, instances, problem
 
 
 @settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
