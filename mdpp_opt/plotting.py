@@ -24,7 +24,8 @@ import shapely
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
-from matplotlib.patches import Patch
+from matplotlib.patches import Patch, PathPatch
+from matplotlib.path import Path as MplPath
 
 from mdpp_opt.instance import Instance
 from mdpp_opt.plan import Plan
@@ -126,12 +127,12 @@ def plot_instance(instance: Instance, plan: Plan | None = None) -> Figure:
 
     if instance.boundary is not None:
         ring = np.asarray([*instance.boundary, instance.boundary[0]], dtype=float)
-        ax.plot(ring[:, 0], ring[:, 1], color=_BOUNDARY, linewidth=1.6, zorder=2)
+        ax.plot(ring[:, 0], ring[:, 1], color=_BOUNDARY, linewidth=1.6, zorder=4.5)
         handles.append(Line2D([], [], color=_BOUNDARY, linewidth=1.6, label="boundary"))
 
     if instance.robot_radius > 0 and instance.metric == "euclidean":
         free = build_free_space(instance)
-        _draw_outline(ax, free.region, instance.boundary is not None)
+        _draw_outline(ax, instance, free.region)
         handles.append(
             Patch(
                 facecolor=_INFLATED,
@@ -201,30 +202,40 @@ def _extent(instance: Instance, plan: Plan | None) -> tuple[float, float, float,
     return float(x0 - r), float(y0 - r), float(x1 + r), float(y1 + r)
 
 
-def _draw_outline(ax: object, region: object, has_boundary: bool) -> None:
+def _draw_outline(ax: object, instance: Instance, region: object) -> None:
     """Shade what the robot's centre cannot reach: inflated obstacles and the wall margin.
 
-    The free region's holes are the inflated obstacles; its exterior is the shrunk boundary
-    (without a boundary it is a far-away box, which is not drawn).
+    With a boundary the shaded area is the workspace minus free space, so margins of obstacles
+    that touch the wall are shaded too; without one it is the free region's holes (its exterior
+    is then a far-away box, which is not drawn).
     """
-    polygons = [g for g in getattr(region, "geoms", [region]) if isinstance(g, shapely.Polygon)]
-    for polygon in polygons:
-        for hole in polygon.interiors:
-            xy = np.asarray(hole.coords, dtype=float)
-            ax.fill(  # type: ignore[attr-defined]
-                xy[:, 0],
-                xy[:, 1],
-                facecolor=_INFLATED,
-                edgecolor=_INFLATED_EDGE,
-                linestyle="--",
-                linewidth=0.6,
-                zorder=3,
-            )
-        if has_boundary:
-            xy = np.asarray(polygon.exterior.coords, dtype=float)
-            ax.plot(  # type: ignore[attr-defined]
-                xy[:, 0], xy[:, 1], color=_INFLATED_EDGE, linestyle="--", linewidth=0.6, zorder=3
-            )
+    if instance.boundary is not None:
+        blocked = shapely.Polygon(instance.boundary).difference(region)
+        shapes = [g for g in getattr(blocked, "geoms", [blocked]) if isinstance(g, shapely.Polygon)]
+    else:
+        pieces = [g for g in getattr(region, "geoms", [region]) if isinstance(g, shapely.Polygon)]
+        shapes = [shapely.Polygon(hole) for piece in pieces for hole in piece.interiors]
+    for shape in shapes:
+        if shape.is_empty:
+            continue
+        patch = PathPatch(
+            _compound_path(shape),
+            facecolor=_INFLATED,
+            edgecolor=_INFLATED_EDGE,
+            linestyle="--",
+            linewidth=0.6,
+            zorder=3,
+        )
+        ax.add_patch(patch)  # type: ignore[attr-defined]
+
+
+def _compound_path(polygon: shapely.Polygon) -> MplPath:
+    """A matplotlib path of a polygon with holes (holes wound the other way, so left unfilled)."""
+    oriented = shapely.geometry.polygon.orient(polygon, sign=1.0)
+    rings = [oriented.exterior, *oriented.interiors]
+    return MplPath.make_compound_path(
+        *(MplPath(np.asarray(ring.coords, dtype=float), closed=True) for ring in rings)
+    )
 
 
 def _draw_path(ax: object, plan: Plan, style: _Style) -> None:
