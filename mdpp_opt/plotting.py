@@ -19,6 +19,7 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
+import matplotlib
 import numpy as np
 import shapely
 from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -34,6 +35,9 @@ logger = logging.getLogger(__name__)
 
 PATH_GID = "mdpp-path"
 """SVG id of the drawn route, so tools (and tests) can find it in the file."""
+
+MARGIN_GID = "mdpp-margin"
+"""SVG id of the shaded robot-radius margin."""
 
 FIGURE_FORMATS = (".png", ".svg")
 
@@ -184,7 +188,9 @@ def save_figure(instance: Instance, plan: Plan | None, path: str | os.PathLike[s
     buffer = io.BytesIO()
     # No timestamps in the files: the same plan gives the same bytes.
     metadata = {"Date": None} if suffix == ".svg" else {"Software": "mdpp-opt"}
-    fig.savefig(buffer, format=suffix[1:], dpi=150, metadata=metadata)
+    # A fixed salt makes the SVG's generated ids, hence the whole file, reproducible.
+    with matplotlib.rc_context({"svg.hashsalt": "mdpp-opt"}):
+        fig.savefig(buffer, format=suffix[1:], dpi=150, metadata=metadata)
     write_atomic(target, buffer.getvalue())
 
 
@@ -226,6 +232,7 @@ def _draw_outline(ax: object, instance: Instance, region: object) -> None:
             linewidth=0.6,
             zorder=3,
         )
+        patch.set_gid(MARGIN_GID)
         ax.add_patch(patch)  # type: ignore[attr-defined]
 
 
@@ -470,4 +477,4 @@ def _title(instance: Instance, plan: Plan | None) -> str:
     return f"{head}, length {plan.length:.6g} ({plan.solver}, {plan.status})"
 
 
-__all__ = ["FIGURE_FORMATS", "PATH_GID", "plot_instance", "save_figure"]
+__all__ = ["FIGURE_FORMATS", "MARGIN_GID", "PATH_GID", "plot_instance", "save_figure"]
