@@ -172,8 +172,11 @@ def routing(
     best_cost = [np.iinfo(np.int64).max]
     last_offer = [0.0]
 
+    found = [False]
+
     def on_solution() -> None:
         # Runs inside the search (worker thread) each time local search accepts a solution.
+        found[0] = True
         if incumbent is None:
             return
         if incumbent.stop_requested:
@@ -188,7 +191,18 @@ def routing(
             incumbent.offer(OrderResult(sequence, sequence_length(matrix, sequence), FEASIBLE))
 
     model.AddAtSolutionCallback(on_solution)
-    solution = _solve_interruptibly(model, params, incumbent)
+    if incumbent is not None:
+        # OR-Tools holds the GIL for the whole search and calls back into Python only at
+        # solutions, which guided local search finds ever more rarely: the waiting thread (and
+        # with it the Ctrl-C handler) could starve for seconds. A custom limit is polled by the
+        # search continuously; each poll runs a little Python, so the GIL changes hands every
+        # few milliseconds, and it ends the search as soon as a stop is asked for. It lets the
+        # first route through, so a stopped search always has one.
+        def stop_now() -> bool:
+            return found[0] and incumbent.stop_requested
+
+        model.AddSearchMonitor(model.solver().CustomLimit(stop_now))
+    solution = _solve_interruptibly(model, params, incumbent, found)
     if solution is None:
         if incumbent is not None and incumbent.stop_requested:
             raise SearchInterrupted("stopped before the first route was found; nothing written")
@@ -218,13 +232,15 @@ def _solve_interruptibly(
     model: pywrapcp.RoutingModel,
     params: object,
     incumbent: Incumbent | None,
+    found: list[bool],
 ) -> pywrapcp.Assignment | None:
     """Run the search, cancelling it promptly when ``incumbent`` asks to stop.
 
     The search runs in a worker thread (OR-Tools releases the GIL while it searches) so that
     this thread stays free to run Python signal handlers (Ctrl-C) and to watch the stop
     request; ``RoutingModel.CancelSearch`` is OR-Tools' thread-safe way to end a search early,
-    and it still returns the best solution found.
+    and it still returns the best solution found. It is not called before the first solution
+    (``found[0]``), so a stopped search still returns a route.
     """
     if incumbent is None:
         return model.SolveWithParameters(params)
@@ -242,7 +258,7 @@ def _solve_interruptibly(
     cancelled = False
     while worker.is_alive():
         worker.join(_POLL_SECONDS)
-        if not cancelled and incumbent.stop_requested:
+        if not cancelled and incumbent.stop_requested and found[0]:
             model.CancelSearch()
             cancelled = True
     if failure:
