@@ -100,9 +100,40 @@ def distance_matrix(
     """
     started = time.perf_counter()
     free = free if free is not None else build_free_space(instance)
+    free_done = time.perf_counter()
     terminals = np.asarray(instance.terminals, dtype=float)
     labels = tuple(instance.terminal_label(i) for i in range(len(terminals)))
+    matrix = terminal_distances(free, terminals, labels, timings)
+    if timings is not None:
+        # The graph stage includes building free space, as the plan's timings report it.
+        timings["graph"] += free_done - started
+    _check_reachable(instance, matrix.distances, labels)
+    return matrix
+
+
+def terminal_distances(
+    free: FreeSpace,
+    terminals: np.ndarray,
+    labels: tuple[str, ...] | None = None,
+    timings: dict[str, float] | None = None,
+) -> DistanceMatrix:
+    """F over ``terminals`` in ``free``, with ``inf`` where a pair is cut off (no check).
+
+    Parameters
+    ----------
+    free
+        The free space the terminals lie in.
+    terminals
+        ``(k, 2)`` points, in the order of F's rows.
+    labels
+        Row names; ``"terminal i"`` when not given.
+    timings
+        If given, receives ``"graph"`` and ``"distances"`` seconds.
+    """
+    started = time.perf_counter()
+    terminals = np.asarray(terminals, dtype=float).reshape(-1, 2)
     k = len(terminals)
+    labels = labels if labels is not None else tuple(f"terminal {i}" for i in range(k))
     if len(free.corners) == 0 and isinstance(free.region, shapely.Polygon):
         # No reflex corner and one piece: free space is convex, every pair sees each other.
         _record(timings, started, time.perf_counter())
@@ -112,18 +143,20 @@ def distance_matrix(
     graph = build_visibility_graph(free, terminals)
     graph_done = time.perf_counter()
     size = len(graph.nodes)
+    # Explicit zero-length edges (a terminal on a corner, corners shared by two rings) are kept
+    # by the sparse format and count as edges for csgraph.
     adjacency = coo_array((graph.lengths, (graph.rows, graph.cols)), shape=(size, size)).tocsr()
     dist, pred = dijkstra(
         adjacency, directed=False, indices=graph.terminal_nodes, return_predecessors=True
     )
     distances = dist[:, graph.terminal_nodes]
-    # Coincident terminals (a task on the start, duplicate tasks) are zero apart; the graph has
-    # no zero-length edges, so set those entries here.
+    # Coincident terminals (a task on the start, duplicate tasks) are zero apart whatever the
+    # graph says.
     same = np.all(terminals[:, None, :] == terminals[None, :, :], axis=2)
     distances[same] = 0.0
+    # Dijkstra is symmetric up to the order of float additions; make F exactly symmetric.
     distances = np.minimum(distances, distances.T)
     _record(timings, started, graph_done)
-    _check_reachable(instance, free, distances, labels)
     return DistanceMatrix(
         labels, terminals, distances, graph.nodes, graph.terminal_nodes, pred, len(graph.rows)
     )
@@ -135,9 +168,7 @@ def _record(timings: dict[str, float] | None, started: float, graph_done: float)
         timings["distances"] = time.perf_counter() - graph_done
 
 
-def _check_reachable(
-    instance: Instance, free: FreeSpace, distances: np.ndarray, labels: tuple[str, ...]
-) -> None:
+def _check_reachable(instance: Instance, distances: np.ndarray, labels: tuple[str, ...]) -> None:
     unreachable = np.flatnonzero(~np.isfinite(distances[0]))
     if len(unreachable) == 0:
         return

@@ -113,7 +113,7 @@ def _thicken_ring(ring: tuple[Point, ...], radius: float) -> BaseGeometry:
     Everything within ``radius`` of the ring is covered; nothing farther than
     ``radius / cos(pi / ARC_SIDES)``.
     """
-    pts = np.asarray(ring, dtype=float)
+    pts = _distinct(np.asarray(ring, dtype=float))
     nxt = np.roll(pts, -1, axis=0)
     direction = nxt - pts
     direction /= np.linalg.norm(direction, axis=1, keepdims=True)
@@ -155,7 +155,7 @@ def _reflex_corners(
     nexts: list[np.ndarray] = []
     for polygon in getattr(region, "geoms", [region]):
         for ring in [polygon.exterior, *polygon.interiors]:
-            pts = np.asarray(ring.coords, dtype=float)[:-1]
+            pts = _distinct(np.asarray(ring.coords, dtype=float)[:-1])
             if len(pts) < 3:
                 continue
             prev, nxt = np.roll(pts, 1, axis=0), np.roll(pts, -1, axis=0)
@@ -171,6 +171,16 @@ def _reflex_corners(
         empty = np.empty((0, 2))
         return empty, empty, empty
     return np.concatenate(found), np.concatenate(prevs), np.concatenate(nexts)
+
+
+def _distinct(ring: np.ndarray) -> np.ndarray:
+    """``ring`` without vertices equal to their predecessor (cyclically).
+
+    A zero-length edge has no direction: it would give nan normals when inflating and nan
+    tangency tests at its corners.
+    """
+    keep = np.any(ring != np.roll(ring, 1, axis=0), axis=1)
+    return ring[keep] if keep.any() else ring[:1]
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -215,7 +225,15 @@ def _check_terminals(
             )
     near = min(range(len(obstacles)), key=lambda i: obstacles[i].distance(point), default=None)
     what = f"obstacle {near}" if near is not None else "the boundary"
+    if radius > 0:
+        raise InstanceError(
+            f"{where} lies within the corner margin of the robot radius {radius:g} around {what}",
+            label,
+        )
+    # On an obstacle's edge, but where that edge is shared with another obstacle or runs along
+    # the boundary: the merged blocked region surrounds the point.
     raise InstanceError(
-        f"{where} lies within the corner margin of the robot radius {radius:g} around {what}",
+        f"{where} lies on {what} where it meets another obstacle or the boundary: "
+        "no free space around it",
         label,
     )

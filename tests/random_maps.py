@@ -40,7 +40,13 @@ def map_instances(draw: st.DrawFn, max_tasks: int = 6, closed: bool | None = Non
     Terminals may still be unreachable (an enclosed pocket); callers skip those.
     """
     polygons = draw(obstacles())
+    bounded = draw(st.booleans())
     blocked = shapely.unary_union([shapely.Polygon(p) for p in polygons]) if polygons else None
+    if blocked is not None and bounded:
+        # The outside of the boundary is blocked too and merges with the obstacles touching it:
+        # a point on such an obstacle's edge along the boundary has no free space around it.
+        outside = shapely.box(-2, -2, 13, 13).difference(shapely.box(-1, -1, 12, 12))
+        blocked = shapely.unary_union([blocked, outside]).buffer(-1e-9)
     special = [p for poly in polygons for p in poly]
     special += [
         ((a[0] + b[0]) / 2, (a[1] + b[1]) / 2)
@@ -62,6 +68,6 @@ def map_instances(draw: st.DrawFn, max_tasks: int = 6, closed: bool | None = Non
     end = start if is_closed else free_point()
     tasks = [free_point() for _ in range(draw(st.integers(1, max_tasks)))]
     data: dict[str, Any] = {"start": start, "end": end, "tasks": tasks, "obstacles": polygons}
-    if draw(st.booleans()):
+    if bounded:
         data["boundary"] = [(-1, -1), (12, -1), (12, 12), (-1, 12)]
     return data
