@@ -72,7 +72,9 @@ def terminal_features(
     def point(xy: Point, properties: dict[str, Any]) -> dict[str, Any]:
         return _feature({"type": "Point", "coordinates": list(xy)}, properties)
 
-    features = [point(instance.start, {"role": "start", **({"rank": 0} if order else {})})]
+    features = [
+        point(instance.start, {"role": "start", **({"rank": 0} if order is not None else {})})
+    ]
     for i, task in enumerate(instance.tasks):
         properties: dict[str, Any] = {"role": "task", "index": i}
         if task.id is not None:
@@ -81,7 +83,9 @@ def terminal_features(
             properties["rank"] = ranks[i]
         features.append(point(task.xy, properties))
     if not instance.closed:
-        features.append(point(instance.end, {"role": "end", **({"rank": last} if order else {})}))
+        features.append(
+            point(instance.end, {"role": "end", **({"rank": last} if order is not None else {})})
+        )
     return features
 
 
