@@ -58,12 +58,30 @@ def parse_ring(value: Any, element: str) -> Ring:
     if len(set(ring)) < 3:
         raise InstanceError(f"{element} has fewer than 3 distinct vertices", element)
     polygon = shapely.Polygon(ring)
+    if not shapely.MultiPoint(ring).convex_hull.area > 0:
+        # Checked before validity: shapely would call a flat ring self-intersecting.
+        raise InstanceError(f"{element} has zero area (its vertices are collinear)", element)
     if not polygon.is_valid:
         reason = explain_validity(polygon)
         raise InstanceError(f"{element} is not a simple polygon ({reason})", element)
-    if polygon.area <= 0:
-        raise InstanceError(f"{element} has zero area", element)
     return tuple(ring)
+
+
+JSON_TYPES = {
+    "dict": "an object",
+    "list": "an array",
+    "tuple": "an array",
+    "str": "a string",
+    "int": "a number",
+    "float": "a number",
+    "bool": "a boolean",
+    "NoneType": "null",
+}
+
+
+def json_type(value: Any) -> str:
+    """What ``value`` is called in JSON (``an array``, ``null``...), for error messages."""
+    return JSON_TYPES.get(type(value).__name__, type(value).__name__)
 
 
 def _short(value: Any) -> str:

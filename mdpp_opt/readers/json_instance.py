@@ -8,7 +8,7 @@ from typing import Any
 
 from mdpp_opt.errors import InstanceError
 from mdpp_opt.instance import Instance, Task
-from mdpp_opt.readers.fields import parse_number, parse_point, parse_ring
+from mdpp_opt.readers.fields import json_type, parse_number, parse_point, parse_ring
 
 KNOWN_KEYS = {"name", "boundary", "obstacles", "robot_radius", "start", "end", "tasks"}
 
@@ -29,9 +29,7 @@ def instance_from_mapping(data: Any, default_name: str = "instance") -> Instance
         Naming the first offending element.
     """
     if not isinstance(data, Mapping):
-        raise InstanceError(
-            f"instance must be a JSON object, got {type(data).__name__}", "instance"
-        )
+        raise InstanceError(f"instance must be a JSON object, got {json_type(data)}", "instance")
     unknown = sorted(set(data) - KNOWN_KEYS)
     if unknown:
         raise InstanceError(f"unknown field {unknown[0]!r} in instance", unknown[0])

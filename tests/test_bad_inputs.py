@@ -1,0 +1,254 @@
+"""Every kind of bad input is refused the same way: exit 2, one ``error:`` line, nothing written.
+
+One file per kind lives in ``tests/data/bad/``; the table below pairs each with a fragment of
+the message it must produce (the element at fault). Inputs that cannot live in git (a FIFO, a
+directory, a device, a missing file) and bad command lines are built here. Every case runs
+through ``mdpp_opt.cli.main`` with ``-o`` pointing into an empty directory that must still be
+empty afterwards (no plan, no temporary file); a sample also runs as a real subprocess.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from mdpp_opt.cli import main
+
+BAD = Path(__file__).parent / "data" / "bad"
+INSTANCES = Path(__file__).parents[1] / "instances"
+GOOD = INSTANCES / "paper.json"
+
+# file in tests/data/bad -> (extra solve arguments, fragment the one error line must contain)
+FILE_CASES: dict[str, tuple[tuple[str, ...], str]] = {
+    # the file itself
+    "empty.json": ((), "is empty"),
+    "whitespace_only.json": ((), "is empty"),
+    "not_utf8.json": ((), "is not UTF-8 text"),
+    "unknown_extension.txt": ((), "unknown instance format '.txt'"),
+    # JSON syntax
+    "invalid_json.json": ((), "invalid JSON at line 2"),
+    "trailing_garbage.json": ((), "invalid JSON at line 2 column 1: Extra data"),
+    "single_quotes.json": ((), "invalid JSON at line 1"),
+    "deep_nesting_arrays.json": ((), "nested too deeply"),
+    "deep_nesting_objects.json": ((), "nested too deeply"),
+    # document shape
+    "top_level_array.json": ((), "instance must be a JSON object, got an array"),
+    "top_level_string.json": ((), "instance must be a JSON object, got a string"),
+    "top_level_null.json": ((), "instance must be a JSON object, got null"),
+    "missing_start.json": ((), "no 'start'"),
+    "missing_tasks.json": ((), "no 'tasks'"),
+    "unknown_field.json": ((), "unknown field 'obstacle'"),
+    "name_not_string.json": ((), "name must be a string"),
+    "tasks_not_list.json": ((), "tasks must be a list"),
+    "obstacles_not_list.json": ((), "obstacles must be a list"),
+    "start_is_string.json": ((), "start must be a point"),
+    "end_three_coordinates.json": ((), "end must be a point [x, y], got [19, 19, 0]"),
+    "coordinate_is_bool.json": ((), "task 1 x must be a number, got True"),
+    "coordinate_is_string.json": ((), "task 0 y must be a number"),
+    "task_object_without_xy.json": ((), "task 1 has no 'xy'"),
+    "task_id_is_list.json": ((), "task 0 id must be a string"),
+    "obstacle_vertex_not_point.json": ((), "obstacle 0 vertex 2 must be a point"),
+    "radius_is_string.json": ((), "robot_radius must be a number"),
+    # numbers
+    "nan_coordinate.json": ((), "task 0 x must be finite, got nan"),
+    "infinity_coordinate.json": ((), "obstacle 0 vertex 2 y must be finite, got inf"),
+    "negative_infinity_end.json": ((), "end x must be finite, got -inf"),
+    "nan_radius.json": ((), "robot_radius must be finite"),
+    "overflowing_number.json": ((), "start x must be finite"),
+    "huge_coordinate.json": ((), "task 2 x is too large"),
+    "negative_radius.json": ((), "robot_radius must not be negative, got -0.5"),
+    # polygons
+    "obstacle_two_vertices.json": ((), "obstacle 1 has fewer than 3 distinct vertices"),
+    "obstacle_repeated_vertices.json": ((), "obstacle 0 has fewer than 3 distinct vertices"),
+    "obstacle_collinear.json": ((), "obstacle 0 has zero area"),
+    "obstacle_self_intersecting.json": ((), "obstacle 0 is not a simple polygon"),
+    "boundary_self_intersecting.json": ((), "boundary is not a simple polygon"),
+    "boundary_two_vertices.json": ((), "boundary has fewer than 3 distinct vertices"),
+    # terminals outside free space
+    "start_inside_obstacle.json": ((), "start at (6, 6) lies inside obstacle 0"),
+    "task_inside_obstacle.json": ((), "task 2 at (14, 12) lies inside obstacle 1"),
+    "end_inside_obstacle.json": ((), "end at (5, 7) lies inside obstacle 0"),
+    "start_outside_boundary.json": ((), "start at (-3, 1) lies outside the boundary"),
+    "task_outside_boundary.json": ((), "task 1 at (25, 12) lies outside the boundary"),
+    "task_within_robot_radius.json": ((), "task 1 at (8.5, 6) is 0.5 from obstacle 0, closer"),
+    "end_within_robot_radius_of_boundary.json": ((), "end at (19.8, 19) is 0.2 from the boundary"),
+    "unreachable_task_pocket.json": ((), "task 2 at (13, 13) cannot be reached"),
+    "unreachable_end_wall.json": ((), "end at (19, 19) cannot be reached"),
+    # sizes an exact solver refuses
+    "enumerate_eleven_tasks.json": (("--solver", "enumerate"), "refuses more than 10 tasks"),
+    "held_karp_forty_tasks.json": (("--solver", "held-karp"), "held-karp needs"),
+}
+
+# bad command lines on a good instance: (arguments after the instance, fragment)
+ARGUMENT_CASES: dict[str, tuple[tuple[str, ...], str]] = {
+    "unknown_solver": (("--solver", "magic"), "invalid choice: 'magic'"),
+    "negative_time_limit": (("--time-limit", "-1"), "--time-limit: must be a positive"),
+    "zero_time_limit": (("--time-limit", "0"), "--time-limit: must be a positive"),
+    "nan_time_limit": (("--time-limit", "nan"), "--time-limit: must be a positive"),
+    "infinite_time_limit": (("--time-limit", "inf"), "--time-limit: must be a positive"),
+    "text_time_limit": (("--time-limit", "soon"), "--time-limit: not a number"),
+    "text_seed": (("--seed", "x"), "--seed: invalid int value"),
+    "unknown_option": (("--fast",), "unrecognized arguments: --fast"),
+}
+
+
+def run_cli(
+    capsys: pytest.CaptureFixture[str], argv: list[str], out_dir: Path, expected: str
+) -> None:
+    """Run ``mdpp`` in-process and check the whole refusal contract."""
+    before = set(os.listdir(out_dir))
+    code = main(argv)
+    captured = capsys.readouterr()
+    lines = captured.err.splitlines()
+    assert code == 2, captured.err
+    assert len(lines) == 1, captured.err
+    assert lines[0].startswith("error: "), lines[0]
+    assert expected in lines[0], lines[0]
+    assert "Traceback" not in captured.err
+    assert captured.out == ""
+    assert set(os.listdir(out_dir)) == before, "an output or temporary file was left behind"
+
+
+def test_the_corpus_has_one_file_per_kind_and_every_file_is_in_the_table() -> None:
+    files = {p.name for p in BAD.iterdir() if p.is_file()}
+    assert files == set(FILE_CASES)
+    assert len(FILE_CASES) + len(ARGUMENT_CASES) >= 25
+
+
+@pytest.mark.parametrize("name", sorted(FILE_CASES))
+def test_bad_file_is_refused(name: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    extra, expected = FILE_CASES[name]
+    plan = tmp_path / "plan.json"
+    run_cli(capsys, ["solve", str(BAD / name), "-o", str(plan), *extra], tmp_path, expected)
+    assert not plan.exists()
+
+
+@pytest.mark.parametrize("name", sorted(n for n, (extra, _) in FILE_CASES.items() if not extra))
+def test_validate_gives_the_same_message(
+    name: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    run_cli(capsys, ["validate", str(BAD / name)], tmp_path, FILE_CASES[name][1])
+
+
+@pytest.mark.parametrize("name", sorted(ARGUMENT_CASES))
+def test_bad_argument_is_refused(
+    name: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    extra, expected = ARGUMENT_CASES[name]
+    plan = tmp_path / "plan.json"
+    run_cli(capsys, ["solve", str(GOOD), "-o", str(plan), *extra], tmp_path, expected)
+
+
+def test_missing_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "out"
+    out.mkdir()
+    argv = ["solve", str(tmp_path / "nowhere.json"), "-o", str(out / "plan.json")]
+    run_cli(capsys, argv, out, "nowhere.json: no such file")
+
+
+def test_directory_instead_of_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # Unreadable even for root (tests may run as root, so file permissions prove nothing).
+    folder = tmp_path / "instance.json"
+    folder.mkdir()
+    out = tmp_path / "out"
+    out.mkdir()
+    run_cli(capsys, ["solve", str(folder), "-o", str(out / "plan.json")], out, "is a directory")
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="needs FIFOs")
+def test_fifo_is_refused_without_blocking(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # Reading a FIFO with no writer would block forever: it must be refused before opening.
+    fifo = tmp_path / "instance.json"
+    os.mkfifo(fifo)
+    out = tmp_path / "out"
+    out.mkdir()
+    run_cli(capsys, ["solve", str(fifo), "-o", str(out / "plan.json")], out, "not a regular file")
+
+
+@pytest.mark.skipif(not Path("/dev/zero").exists(), reason="needs /dev/zero")
+def test_endless_device_is_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # /dev/zero has size 0 but never ends: reading it would exhaust memory.
+    run_cli(capsys, ["solve", "/dev/zero", "-o", str(tmp_path / "p.json")], tmp_path, "regular")
+
+
+def test_name_with_nul_byte(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    run_cli(capsys, ["validate", "a\0b.json"], tmp_path, "not a valid file name")
+
+
+@pytest.mark.parametrize(
+    ("output", "expected"),
+    [
+        ("plan.txt", "must end in .json or .geojson"),
+        ("missing/plan.json", "does not exist"),
+        ("folder.json", "is a directory"),
+    ],
+)
+def test_bad_output_path(
+    output: str, expected: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    (tmp_path / "folder.json").mkdir()
+    run_cli(capsys, ["solve", str(GOOD), "-o", str(tmp_path / output)], tmp_path, expected)
+    assert not any((tmp_path / "folder.json").iterdir())
+
+
+def test_unwritable_output_is_one_line(tmp_path: Path) -> None:
+    """A write that fails after solving (target turned into a directory) is one line too."""
+    from mdpp_opt.errors import OutputError
+    from mdpp_opt.writers.atomic import write_atomic
+
+    target = tmp_path / "plan.json"
+    target.mkdir()
+    with pytest.raises(OutputError, match="is a directory"):
+        write_atomic(target, "{}")
+    with pytest.raises(OutputError, match="cannot write"):
+        write_atomic(tmp_path / "gone" / "plan.json", "{}")
+    assert sorted(os.listdir(tmp_path)) == ["plan.json"]
+
+
+SUBPROCESS_SAMPLE = [
+    "not_utf8.json",
+    "deep_nesting_arrays.json",
+    "nan_coordinate.json",
+    "obstacle_self_intersecting.json",
+    "task_inside_obstacle.json",
+    "unreachable_task_pocket.json",
+    "enumerate_eleven_tasks.json",
+]
+
+
+@pytest.mark.parametrize("name", SUBPROCESS_SAMPLE)
+def test_bad_file_in_a_real_process(name: str, tmp_path: Path) -> None:
+    extra, expected = FILE_CASES[name]
+    plan = tmp_path / "plan.json"
+    done = subprocess.run(
+        [sys.executable, "-m", "mdpp_opt", "solve", str(BAD / name), "-o", str(plan), *extra],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    lines = done.stderr.splitlines()
+    assert done.returncode == 2, done.stderr
+    assert len(lines) == 1 and lines[0].startswith("error: ") and expected in lines[0], lines
+    assert done.stdout == ""
+    assert os.listdir(tmp_path) == []
+
+
+def test_bad_argument_in_a_real_process(tmp_path: Path) -> None:
+    mdpp = shutil.which("mdpp", path=str(Path(sys.executable).parent))
+    command = [mdpp] if mdpp else [sys.executable, "-m", "mdpp_opt"]
+    done = subprocess.run(
+        [*command, "solve", str(GOOD), "--time-limit", "-3", "-o", str(tmp_path / "p.json")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 2
+    assert done.stderr.count("\n") == 1 and "--time-limit" in done.stderr
+    assert os.listdir(tmp_path) == []
