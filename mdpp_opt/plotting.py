@@ -337,7 +337,12 @@ def _draw_tasks(ax: object, instance: Instance, plan: Plan | None, style: _Style
             linewidths=0.6,
             zorder=6,
         )
-        what = "visiting order" if plan is not None else "file index"
+        if plan is not None:
+            what = "number: visiting order"
+        elif any(task.id is not None for task in instance.tasks):
+            what = "label: id, else file index"
+        else:
+            what = "number: file index"
         handles.append(
             Line2D(
                 [],
@@ -346,7 +351,7 @@ def _draw_tasks(ax: object, instance: Instance, plan: Plan | None, style: _Style
                 linestyle="",
                 color=_TASK,
                 markersize=6,
-                label=f"task (number: {what})" if style.label_every else "task",
+                label=f"task ({what})" if style.label_every else "task",
             )
         )
     if style.label_every:
