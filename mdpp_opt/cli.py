@@ -43,8 +43,8 @@ class _Parser(argparse.ArgumentParser):
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``mdpp`` command; returns the exit code."""
-    parser = build_parser()
     try:
+        parser = build_parser()  # imports the solvers (OR-Tools): Ctrl-C may land here too
         args = parser.parse_args(argv)
         from mdpp_opt.progress import reporting
 
