@@ -399,14 +399,17 @@ def _add_plot_command(commands: argparse._SubParsersAction) -> None:
         "plot",
         help="draw an instance and, optionally, a plan",
         description=(
-            "Draw the map (boundary, obstacles, the robot-radius margin), start, end and tasks; "
-            "with --plan also the route, tasks numbered by visiting order. Without a plan tasks "
-            "are labelled by file index (or id). Large task lists are coloured by order instead."
+            "Draw the map (boundary, obstacles, the robot-radius margin), start, end and tasks;\n"
+            "with --plan also the route, tasks numbered by visiting order (1 = first). Without a\n"
+            "plan tasks are labelled by id or file index. Above 30 tasks they are coloured by\n"
+            "visiting order and above 120 only every n-th is numbered."
         ),
         epilog=(
-            "example: mdpp solve instances/maze.json -o plan.json && "
-            "mdpp plot instances/maze.json --plan plan.json -o maze.png"
+            "examples:\n  mdpp plot instances/maze.json -o maze.png\n"
+            "  mdpp solve instances/maze.json -o plan.json\n"
+            "  mdpp plot instances/maze.json --plan plan.json -o maze.svg"
         ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     _instance_argument(plot)
     plot.add_argument("--plan", metavar="PLAN", help="a plan JSON of this instance (mdpp solve -o)")
