@@ -389,3 +389,32 @@ def test_python_dash_m_works_like_mdpp(tmp_path):
     )
     assert bad.returncode == 2
     assert bad.stderr.strip().startswith("error: ") and len(bad.stderr.splitlines()) == 1
+
+
+# --- bundled examples ----------------------------------------------------------------------
+
+BUNDLED = sorted(p.name for p in INSTANCES.iterdir() if p.suffix in (".json", ".geojson"))
+
+
+def test_the_bundled_examples_are_all_there():
+    assert {"paper.json", "paper.geojson", "warehouse.json", "maze.json", "tasks-1000.json"} <= set(
+        BUNDLED
+    )
+
+
+@pytest.mark.parametrize("name", BUNDLED)
+def test_every_bundled_example_validates(capsys, name):
+    assert main(["validate", str(INSTANCES / name)]) == 0
+    assert capsys.readouterr().out.startswith("ok: ")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", BUNDLED)
+def test_every_bundled_example_solves_out_of_the_box_in_under_a_minute(tmp_path, capsys, name):
+    import time
+
+    started = time.perf_counter()
+    out, fig = tmp_path / "plan.geojson", tmp_path / "fig.png"
+    assert main(["solve", str(INSTANCES / name), "-o", str(out), "--plot", str(fig)]) == 0
+    assert time.perf_counter() - started < 60
+    assert "length" in capsys.readouterr().out and out.exists() and fig.exists()
