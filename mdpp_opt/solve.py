@@ -76,7 +76,7 @@ def solve(
         "ordering %d tasks with %s (time limit %s)...",
         len(instance.tasks),
         solver,
-        "the solver's default" if time_limit is None else f"{time_limit:g} s",
+        "default" if time_limit is None else f"{time_limit:g} s",
     )
     result = order_solver(
         cost, 0, matrix.size - 1, time_limit=time_limit, seed=seed, incumbent=incumbent
