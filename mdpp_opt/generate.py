@@ -3,8 +3,8 @@
 Every generated instance is *valid* by construction and checked before it is returned: start,
 end and all tasks lie in free space (outside the obstacles inflated by the robot radius, inside
 the shrunk boundary) and in the same connected piece of it, so every task is reachable. The same
-arguments and seed always give the same instance, on any machine (``numpy.random.default_rng``,
-coordinates rounded to 1/1000).
+arguments and seed always give the same instance (``numpy.random.default_rng``, whose streams
+numpy keeps stable across platforms; coordinates rounded to 1/1000 so files are short and exact).
 
 Kinds:
 
