@@ -138,10 +138,26 @@ def cp_sat(
 
     if hint is None:
         hint_seconds = min(0.1 * limit, 0.2 + k / 100) if hint_time is None else hint_time
-        hint = routing(matrix, start, end, time_limit=hint_seconds, bound=False).sequence
+        # With the incumbent, a stop request (Ctrl-C) also cuts the hint search short.
+        hint = routing(
+            matrix, start, end, time_limit=hint_seconds, bound=False, incumbent=incumbent
+        ).sequence
     upper = sequence_length(matrix, hint)
     bound_seconds = min(0.1 * limit, 0.2 + k * k / 50_000) if bound_time is None else bound_time
-    held_karp_bound = lower_bound(matrix, start, end, time_limit=bound_seconds, upper=upper)
+    held_karp_bound = lower_bound(
+        matrix,
+        start,
+        end,
+        time_limit=bound_seconds,
+        upper=upper,
+        should_stop=(lambda: incumbent.stop_requested) if incumbent is not None else None,
+    )
+
+    if incumbent is not None and incumbent.stop_requested:
+        # Stopped during the hint or the bound: building the model would only delay the answer.
+        result = OrderResult(tuple(hint), upper, FEASIBLE, lower_bound=held_karp_bound)
+        incumbent.offer(result)
+        return result
 
     model = cp_model.CpModel()
     arcs: list[tuple[int, int, cp_model.IntVar]] = []

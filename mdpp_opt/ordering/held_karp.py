@@ -118,10 +118,13 @@ def held_karp(
     for bit in range(t):
         popcount += ((masks >> bit) & 1).astype(np.int8)
     for layer in range(2, t + 1):
-        if (incumbent is not None and incumbent.stop_requested) or time.monotonic() > deadline:
-            return _greedy(matrix, start, end, incumbent)
         in_layer = masks[popcount == layer]
         for j in range(t):
+            # Checked per (layer, j) block, each well under a second even at the size limit.
+            if (incumbent is not None and incumbent.stop_requested) or (
+                time.monotonic() > deadline
+            ):
+                return _greedy(matrix, start, end, incumbent)
             with_j = in_layer[(in_layer >> j) & 1 == 1]
             previous = table[with_j ^ (1 << j)]  # (len, t): D(S \ {j}, i) for every i
             table[with_j, j] = (previous + c[:, j]).min(axis=1)

@@ -1,0 +1,220 @@
+"""Ctrl-C: during a search the best plan so far is written and the exit code is 130; before the
+search (loading, geometry) nothing is written; every solver honours a stop request promptly.
+
+The subprocess tests run the real ``mdpp`` with ``--verbose`` so that they can wait for the
+stage line that announces the phase they want to interrupt, instead of guessing with sleeps.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mdpp_opt.ordering import SOLVERS
+from mdpp_opt.ordering.base import Incumbent
+
+pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
+
+LOG_LINE = re.compile(r"^\d\d:\d\d:\d\d (DEBUG|INFO|WARNING) +mdpp_opt[\w.]*: ")
+
+
+def grid_instance(tasks: int, side: int, seed: int = 0) -> dict[str, object]:
+    """A 1000 x 1000 room with ``side x side`` non-convex obstacles and random tasks between."""
+    rng = random.Random(seed)
+    cell = 1000 / side
+    obstacles = []
+    for i in range(side):
+        for j in range(side):
+            x, y, w = (i + 0.3) * cell, (j + 0.3) * cell, 0.4 * cell
+            obstacles.append(
+                [[x, y], [x + w, y], [x + w, y + 0.5 * w], [x + 0.5 * w, y + 0.6 * w], [x, y + w]]
+            )
+    points: list[list[float]] = []
+    while len(points) < tasks:
+        x, y = rng.uniform(1, 999), rng.uniform(1, 999)
+        if 0.25 < (x % cell) / cell < 0.75 and 0.25 < (y % cell) / cell < 0.75:
+            continue  # the obstacle's cell centre
+        points.append([round(x, 3), round(y, 3)])
+    return {
+        "name": f"grid-{side}x{side}-{tasks}",
+        "boundary": [[0, 0], [1000, 0], [1000, 1000], [0, 1000]],
+        "obstacles": obstacles,
+        "start": [5, 5],
+        "end": [5, 5],
+        "tasks": points,
+    }
+
+
+class Running:
+    """``mdpp`` in a subprocess whose stderr is read line by line in the background."""
+
+    def __init__(self, args: list[str], cwd: Path) -> None:
+        self.process = subprocess.Popen(
+            [sys.executable, "-m", "mdpp_opt", *args],
+            cwd=cwd,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        self.lines: list[str] = []
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        assert self.process.stderr is not None
+        for line in self.process.stderr:
+            self.lines.append(line.rstrip("\n"))
+
+    def wait_for(self, fragment: str, timeout: float) -> None:
+        deadline = time.monotonic() + timeout
+        while not any(fragment in line for line in self.lines):
+            if self.process.poll() is not None or time.monotonic() > deadline:
+                self.process.kill()
+                pytest.fail(f"never saw {fragment!r}; stderr: {self.lines}")
+            time.sleep(0.02)
+
+    def interrupt(self, timeout: float) -> tuple[int, float]:
+        """Send SIGINT; return the exit code and the seconds it took to exit."""
+        sent = time.monotonic()
+        self.process.send_signal(signal.SIGINT)
+        try:
+            code = self.process.wait(timeout)
+        except subprocess.TimeoutExpired:
+            self.process.kill()
+            pytest.fail(f"still running {timeout} s after Ctrl-C; stderr: {self.lines}")
+        latency = time.monotonic() - sent
+        self._reader.join(5)
+        return code, latency
+
+    def messages(self) -> list[str]:
+        """stderr lines that are not --verbose log records."""
+        return [line for line in self.lines if not LOG_LINE.match(line)]
+
+
+@pytest.fixture
+def workdir(tmp_path: Path) -> Iterator[Path]:
+    yield tmp_path
+
+
+def test_ctrl_c_during_the_search_writes_the_best_plan(workdir: Path) -> None:
+    instance = grid_instance(300, 5)
+    (workdir / "big.json").write_text(json.dumps(instance))
+    run = Running(
+        [
+            "solve",
+            "big.json",
+            "--solver",
+            "routing",
+            "--time-limit",
+            "60",
+            "-o",
+            "plan.json",
+            "--verbose",
+            "--quiet",
+        ],
+        workdir,
+    )
+    run.wait_for("ordering 300 tasks", timeout=90)
+    time.sleep(1.0)  # let the local search run for a while
+    code, latency = run.interrupt(timeout=15)
+    assert code == 130, run.lines
+    assert latency < 3.0, f"took {latency:.2f} s to stop"
+    assert [m for m in run.messages() if m] == ["interrupted: wrote the best plan found so far"]
+    assert not any("Traceback" in line for line in run.lines)
+    plan = json.loads((workdir / "plan.json").read_text())
+    assert plan["status"] == "feasible"
+    assert sorted(plan["order"]) == list(range(300))
+    assert plan["path"][0] == instance["start"] and plan["path"][-1] == instance["end"]
+    assert plan["length"] == pytest.approx(sum(leg["length"] for leg in plan["legs"]))
+    assert sorted(os.listdir(workdir)) == ["big.json", "plan.json"]  # no temporary left
+
+
+def test_ctrl_c_during_the_geometry_writes_nothing(workdir: Path) -> None:
+    # 1,600 obstacles: building free space and the visibility graph takes seconds.
+    (workdir / "maze.json").write_text(json.dumps(grid_instance(40, 40)))
+    run = Running(["solve", "maze.json", "-o", "plan.json", "--verbose"], workdir)
+    run.wait_for("building visibility graph", timeout=90)
+    time.sleep(0.3)
+    code, latency = run.interrupt(timeout=15)
+    assert code == 130, run.lines
+    assert latency < 3.0, f"took {latency:.2f} s to stop"
+    assert run.messages() == ["interrupted: nothing written"], run.lines
+    assert sorted(os.listdir(workdir)) == ["maze.json"]
+
+
+def test_second_ctrl_c_aborts_without_a_plan(workdir: Path) -> None:
+    (workdir / "big.json").write_text(json.dumps(grid_instance(300, 5)))
+    run = Running(
+        [
+            "solve",
+            "big.json",
+            "--solver",
+            "routing",
+            "--time-limit",
+            "60",
+            "-o",
+            "plan.json",
+            "--verbose",
+        ],
+        workdir,
+    )
+    run.wait_for("ordering 300 tasks", timeout=90)
+    run.process.send_signal(signal.SIGINT)
+    run.process.send_signal(signal.SIGINT)
+    code = run.process.wait(15)
+    run._reader.join(5)
+    assert code == 130, run.lines
+    assert not any("Traceback" in line for line in run.lines), run.lines
+    # Whichever press won the race, the directory holds a whole plan or none, never a part.
+    names = sorted(os.listdir(workdir))
+    assert names in (["big.json"], ["big.json", "plan.json"])
+    if "plan.json" in names:
+        assert sorted(json.loads((workdir / "plan.json").read_text())["order"]) == list(range(300))
+
+
+def euclidean(points: np.ndarray) -> np.ndarray:
+    return np.hypot(*(points[:, None, :] - points[None, :, :]).transpose(2, 0, 1))
+
+
+# solver -> number of nodes that keeps it busy well past the stop request
+BUSY_SIZES = {"routing": 400, "held-karp": 23, "cp-sat": 120, "auto": 400}
+
+
+@pytest.mark.parametrize("name", sorted(set(SOLVERS) & set(BUSY_SIZES)))
+def test_every_solver_stops_promptly_and_returns_a_route(name: str) -> None:
+    k = BUSY_SIZES[name]
+    cost = euclidean(np.random.default_rng(k).uniform(0, 100, (k, 2)))
+    incumbent = Incumbent()
+    incumbent.start_search()
+    started = time.monotonic()
+    threading.Timer(0.5, incumbent.request_stop).start()
+    result = SOLVERS[name](cost, 0, k - 1, time_limit=60, incumbent=incumbent)
+    elapsed = time.monotonic() - started
+    assert elapsed < 0.5 + 3.5, f"{name} took {elapsed:.2f} s to honour the stop"
+    assert result.status == "feasible"
+    assert result.sequence[0] == 0 and result.sequence[-1] == k - 1
+    assert sorted(result.sequence[1:-1]) == list(range(1, k - 1))
+
+
+def test_stop_before_the_search_raises_instead_of_planning() -> None:
+    from mdpp_opt.errors import SearchInterrupted
+    from mdpp_opt.readers import load_instance
+    from mdpp_opt.solve import solve
+
+    instance = load_instance(Path(__file__).parents[1] / "instances" / "paper.json")
+    incumbent = Incumbent()
+    incumbent.request_stop()
+    with pytest.raises(SearchInterrupted, match="nothing written"):
+        solve(instance, incumbent=incumbent)
