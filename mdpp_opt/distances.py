@@ -134,7 +134,11 @@ def terminal_distances(
     terminals = np.asarray(terminals, dtype=float).reshape(-1, 2)
     k = len(terminals)
     labels = labels if labels is not None else tuple(f"terminal {i}" for i in range(k))
-    if len(free.corners) == 0 and isinstance(free.region, shapely.Polygon):
+    if (
+        len(free.corners) == 0
+        and len(free.pinches) == 0
+        and isinstance(free.region, shapely.Polygon)
+    ):
         # No reflex corner and one piece: free space is convex, every pair sees each other.
         _record(timings, started, time.perf_counter())
         return DistanceMatrix(

@@ -11,7 +11,7 @@ See ``models/visibility.md`` for the tolerance policy.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import shapely
@@ -44,6 +44,12 @@ class FreeSpace:
         ``(n, 2)`` reflex corners of free space: the only places a shortest path can bend.
     corner_prev, corner_next
         ``(n, 2)`` ring neighbours of each corner, for the tangency test.
+    pinches
+        ``(m, 2)`` points where free space pinches to a point: a vertex shared by two rings
+        (or twice by one), e.g. where two obstacles touch corner to corner or a pocket touches
+        the rest of free space. Free space there is several wedges, so a shortest path may bend
+        from one into another whatever the turn of each ring; pinches are graph nodes without
+        the tangency filter.
     """
 
     region: BaseGeometry
@@ -52,6 +58,7 @@ class FreeSpace:
     corners: np.ndarray
     corner_prev: np.ndarray
     corner_next: np.ndarray
+    pinches: np.ndarray = field(default_factory=lambda: np.empty((0, 2)))
 
 
 def map_extent(instance: Instance) -> float:
@@ -99,8 +106,8 @@ def build_free_space(instance: Instance) -> FreeSpace:
     tester = region.buffer(tolerance, join_style="mitre")
     shapely.prepare(tester)
     _check_terminals(instance, obstacles, tester, tolerance)
-    corners, prev, nxt = _reflex_corners(region, tolerance)
-    return FreeSpace(region, tolerance, tester, corners, prev, nxt)
+    corners, prev, nxt, pinches = _reflex_corners(region, tolerance)
+    return FreeSpace(region, tolerance, tester, corners, prev, nxt, pinches)
 
 
 def _inflate(polygon: shapely.Polygon, radius: float) -> BaseGeometry:
@@ -148,14 +155,20 @@ def _oriented(region: BaseGeometry) -> BaseGeometry:
 
 def _reflex_corners(
     region: BaseGeometry, tolerance: float
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Vertices where free space turns right (its interior angle exceeds 180 degrees)."""
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Vertices where free space turns right (its interior angle exceeds 180 degrees).
+
+    Returns the corners, their ring neighbours (previous, next) and the pinch points (see
+    :class:`FreeSpace`); a pinch point is never also returned as a corner.
+    """
     found: list[np.ndarray] = []
     prevs: list[np.ndarray] = []
     nexts: list[np.ndarray] = []
+    everything: list[np.ndarray] = []
     for polygon in getattr(region, "geoms", [region]):
         for ring in [polygon.exterior, *polygon.interiors]:
             pts = _distinct(np.asarray(ring.coords, dtype=float)[:-1])
+            everything.append(pts)
             if len(pts) < 3:
                 continue
             prev, nxt = np.roll(pts, 1, axis=0), np.roll(pts, -1, axis=0)
@@ -167,10 +180,19 @@ def _reflex_corners(
             found.append(pts[reflex])
             prevs.append(prev[reflex])
             nexts.append(nxt[reflex])
+    empty = np.empty((0, 2))
+    if not everything:
+        return empty, empty, empty, empty
+    # GEOS's overlay nodes every touching point, so a pinch is an exactly repeated vertex.
+    vertices, counts = np.unique(np.concatenate(everything), axis=0, return_counts=True)
+    pinches = vertices[counts > 1]
     if not found:
-        empty = np.empty((0, 2))
-        return empty, empty, empty
-    return np.concatenate(found), np.concatenate(prevs), np.concatenate(nexts)
+        return empty, empty, empty, pinches
+    corners, prev, nxt = np.concatenate(found), np.concatenate(prevs), np.concatenate(nexts)
+    if len(pinches):
+        at_pinch = (corners[:, None, :] == pinches[None, :, :]).all(axis=2).any(axis=1)
+        corners, prev, nxt = corners[~at_pinch], prev[~at_pinch], nxt[~at_pinch]
+    return corners, prev, nxt, pinches
 
 
 def _distinct(ring: np.ndarray) -> np.ndarray:

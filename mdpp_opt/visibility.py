@@ -58,9 +58,9 @@ class VisibilityGraph:
     Attributes
     ----------
     nodes
-        ``(N, 2)`` coordinates: the corners first, then the terminals.
+        ``(N, 2)`` coordinates: the corners first, then the pinch points, then the terminals.
     n_corners
-        How many of ``nodes`` are corners.
+        How many of ``nodes`` are corners or pinch points (not terminals).
     rows, cols, lengths
         One entry per undirected edge ``rows[e] < cols[e]`` with its Euclidean length.
     stats
@@ -93,7 +93,10 @@ def build_visibility_graph(free: FreeSpace, terminals: np.ndarray) -> Visibility
     """
     corners = free.corners
     n = len(corners)
-    nodes = np.concatenate([corners, np.asarray(terminals, dtype=float).reshape(-1, 2)])
+    # Corners (tangency-filtered), then pinch points (not filtered), then terminals.
+    nodes = np.concatenate(
+        [corners, free.pinches, np.asarray(terminals, dtype=float).reshape(-1, 2)]
+    )
     total = len(nodes)
     # Unit vectors from each corner to its ring neighbours: the tangency test compares signs
     # of cross products with them.
@@ -118,7 +121,7 @@ def build_visibility_graph(free: FreeSpace, terminals: np.ndarray) -> Visibility
     r = np.concatenate(rows) if rows else np.empty(0, dtype=np.intp)
     c = np.concatenate(cols) if cols else np.empty(0, dtype=np.intp)
     lengths = np.hypot(*(nodes[r] - nodes[c]).T)
-    return VisibilityGraph(nodes, n, r, c, lengths, stats)
+    return VisibilityGraph(nodes, n + len(free.pinches), r, c, lengths, stats)
 
 
 def segments_free(free: FreeSpace, a: np.ndarray, b: np.ndarray) -> np.ndarray:
