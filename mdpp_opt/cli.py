@@ -412,7 +412,9 @@ def _add_plot_command(commands: argparse._SubParsersAction) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     _instance_argument(plot)
-    plot.add_argument("--plan", metavar="PLAN", help="a plan JSON of this instance (mdpp solve -o)")
+    plot.add_argument(
+        "--plan", metavar="PLAN", help="a plan of this instance (.json or .geojson, mdpp solve -o)"
+    )
     plot.add_argument("-o", "--output", required=True, metavar="FIG", help=".png or .svg")
     _verbosity_arguments(plot)
     plot.set_defaults(run=run_plot)

@@ -252,6 +252,16 @@ def test_plot_with_plan_png(tmp_path):
     assert fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and fig.stat().st_size > 10_000
 
 
+def test_plot_reads_a_plan_geojson_too(tmp_path, capsys):
+    plan, fig = tmp_path / "plan.geojson", tmp_path / "fig.svg"
+    assert main(["solve", PAPER, "-o", str(plan), "-q"]) == 0
+    assert main(["plot", PAPER, "--plan", str(plan), "-o", str(fig)]) == 0
+    assert 'id="mdpp-path"' in fig.read_text()
+    # An instance GeoJSON is no plan.
+    code = main(["plot", PAPER, "--plan", str(INSTANCES / "paper.geojson"), "-o", str(fig)])
+    assert "no feature with role 'path'" in assert_one_error_line(capsys, code)
+
+
 def test_plot_without_plan_svg_has_no_path(tmp_path):
     fig = tmp_path / "fig.svg"
     assert main(["plot", str(INSTANCES / "paper.geojson"), "-o", str(fig)]) == 0

@@ -20,7 +20,10 @@ from mdpp_opt.readers.json_instance import decode_json
 
 
 def load_plan(path: str | os.PathLike[str], instance: Instance) -> Plan:
-    """Read a plan JSON file and check it fits ``instance``.
+    """Read a plan file (plan JSON, or a plan GeoJSON) and check it fits ``instance``.
+
+    A plan GeoJSON (``mdpp solve -o plan.geojson``) gives the path and its properties but no
+    legs, so figures drawn from it have no direction arrows.
 
     Raises
     ------
@@ -28,18 +31,39 @@ def load_plan(path: str | os.PathLike[str], instance: Instance) -> Plan:
         With element ``"plan"``, for an unreadable or malformed file, or a plan of another
         instance (name, task count, start or end differ).
     """
+    # The instance reader's file handling: regular files only, bounded, UTF-8.
+    from mdpp_opt.readers import _read_text
+
     file = Path(path)
     try:
-        text = file.read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise InstanceError(f"plan {file}: no such file", "plan") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        reason = getattr(exc, "strerror", None) or "not UTF-8 text"
-        raise InstanceError(f"plan {file}: cannot read ({reason})", "plan") from None
-    try:
-        return plan_from_mapping(decode_json(text), instance)
+        data = decode_json(_read_text(file))
+        if file.suffix.lower() == ".geojson":
+            data = _from_plan_geojson(data)
+        return plan_from_mapping(data, instance)
     except InstanceError as exc:
-        raise InstanceError(f"plan {file}: {exc}", "plan") from None
+        message = str(exc)
+        where = "" if message.startswith(str(file)) else f"{file}: "
+        raise InstanceError(f"plan {where}{message}", "plan") from None
+
+
+def _from_plan_geojson(data: Any) -> Any:
+    """The plan-JSON fields carried by a plan GeoJSON's ``path`` LineString."""
+    features = data.get("features") if isinstance(data, Mapping) else None
+    if not isinstance(features, list):
+        raise InstanceError("a plan GeoJSON must be a FeatureCollection", "plan")
+    for feature in features:
+        if not isinstance(feature, Mapping):
+            continue
+        properties = feature.get("properties") or {}
+        geometry = feature.get("geometry") or {}
+        if isinstance(properties, Mapping) and properties.get("role") == "path":
+            if not isinstance(geometry, Mapping) or geometry.get("type") != "LineString":
+                raise InstanceError("the 'path' feature must be a LineString", "plan")
+            path = geometry.get("coordinates")
+            if isinstance(path, list) and len(path) == 2 and path[0] == path[1]:
+                path = path[:1]  # written twice only because a LineString needs two positions
+            return {**properties, "path": path}
+    raise InstanceError("no feature with role 'path' (is this a plan GeoJSON?)", "plan")
 
 
 def plan_from_mapping(data: Any, instance: Instance) -> Plan:
