@@ -31,6 +31,10 @@ NUM_WORKERS = 8
 
 _POLL_SECONDS = 0.05
 
+MAX_NODES = 500
+"""Above this many nodes cp-sat refuses: the model holds one literal per arc (``k^2``), about
+2 kB each while it is built in Python, so 500 nodes already take ~0.5 GB and ten seconds."""
+
 
 def integer_costs(matrix: np.ndarray) -> tuple[np.ndarray, float]:
     """``rint(matrix * scale)`` as int64 and ``scale`` (1 for an integer-valued matrix).
@@ -126,10 +130,16 @@ def cp_sat(
             incumbent.offer(trivial)
         return trivial
     k = matrix.shape[0]
+    if k > MAX_NODES:
+        raise SolverError(
+            f"cp-sat builds one variable per arc and refuses more than {MAX_NODES - 2} tasks "
+            f"(got {k - 2}: {k * (k - 1):,} arcs); use routing"
+        )
     limit = DEFAULT_TIME_LIMIT if time_limit is None else float(time_limit)
     if limit <= 0:
         raise SolverError(f"time limit must be positive, got {limit:g}")
     began = time.monotonic()
+    deadline = began + limit
     integers, scale = integer_costs(matrix)
     # Rounding each arc to integer units moves a route by at most k/2 units (none when the
     # matrix is integral): every bound carried between the two scales allows for it.
@@ -153,16 +163,25 @@ def cp_sat(
         should_stop=(lambda: incumbent.stop_requested) if incumbent is not None else None,
     )
 
-    if incumbent is not None and incumbent.stop_requested:
-        # Stopped during the hint or the bound: building the model would only delay the answer.
+    def give_up() -> bool:
+        # Building the model takes seconds for hundreds of nodes: it must fit in the limit
+        # and yield to a stop request (Ctrl-C) like the search does.
+        return time.monotonic() > deadline or (incumbent is not None and incumbent.stop_requested)
+
+    def hint_result() -> OrderResult:
         result = OrderResult(tuple(hint), upper, FEASIBLE, lower_bound=held_karp_bound)
-        incumbent.offer(result)
+        if incumbent is not None:
+            incumbent.offer(result)
         return result
 
+    if give_up():
+        return hint_result()
     model = cp_model.CpModel()
     arcs: list[tuple[int, int, cp_model.IntVar]] = []
     literal: dict[tuple[int, int], cp_model.IntVar] = {}
     for i in range(k):
+        if give_up():
+            return hint_result()
         for j in range(k):
             if i == j:
                 continue
@@ -175,15 +194,21 @@ def cp_sat(
     if start != end:
         circuit.append((end, start, model.new_constant(1)))
     model.add_circuit(circuit)
+    if give_up():
+        return hint_result()
     # A 2-cycle i -> j -> i is a subtour for k > 2; stating it helps the LP relaxation.
     if k > 2:
         for (i, j), lit in literal.items():
             if i < j and (j, i) in literal:
                 model.add_bool_or([lit.Not(), literal[j, i].Not()])
+    if give_up():
+        return hint_result()
     objective = sum(int(integers[i, j]) * lit for i, j, lit in arcs)
     floor_units = math.ceil(held_karp_bound * scale - rounding_units - 1e-6)
     model.add(objective >= max(0, floor_units))
     model.minimize(objective)
+    if give_up():
+        return hint_result()
     position = {node: n for n, node in enumerate(hint)}
     for i, j, lit in arcs:
         model.add_hint(lit, position.get(j, -1) == position[i] + 1 and j != hint[0])
