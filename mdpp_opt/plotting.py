@@ -118,7 +118,8 @@ def plot_instance(instance: Instance, plan: Plan | None = None) -> Figure:
     FigureCanvasAgg(fig)
     ax = fig.add_subplot()
     ax.set_aspect("equal")
-    pad = 0.03 * max(width, height, 1e-9)
+    # A map that is a single point (closed tour, no tasks) still gets a visible window.
+    pad = 0.03 * max(width, height) or 1.0
     ax.set_xlim(xmin - pad, xmax + pad)
     ax.set_ylim(ymin - pad, ymax + pad)
     ax.tick_params(labelsize=7)
