@@ -100,8 +100,15 @@ def held_karp(
     tasks = task_nodes(matrix.shape[0], start, end)
     t = len(tasks)
     if table_bytes(t) > MAX_TABLE_BYTES:
+        need = table_bytes(t)
+        # Past ~1,000 tasks the byte count no longer fits a float: give its power of two.
+        size = (
+            f"{need / 2**30:.1f} GiB"
+            if need.bit_length() < 1000
+            else f"2^{need.bit_length() - 31} GiB"
+        )
         raise SolverError(
-            f"held-karp needs {table_bytes(t) / 2**30:.1f} GiB for {t} tasks "
+            f"held-karp needs {size} for {t} tasks "
             f"(limit {MAX_TABLE_BYTES / 2**30:.0f} GiB, at most {max_tasks()} tasks); "
             "use cp-sat or routing"
         )
