@@ -1,0 +1,112 @@
+"""Determinism: the same input and ``--seed`` give the same plan, byte for byte apart from
+timings, for the exact solvers and for bounded searches.
+
+The CLI runs happen in separate processes with different ``PYTHONHASHSEED`` values, so that an
+order that leaks from iterating a ``set`` or ``dict`` of geometry (equal-length paths on a
+symmetric map are common) shows up as a difference.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mdpp_opt.ordering import SOLVERS
+from mdpp_opt.ordering.routing import routing
+from tests.big_maps import grid_instance
+
+INSTANCES = Path(__file__).parents[1] / "instances"
+
+
+def solve_in_processes(
+    instance: Path, args: list[str], out_dir: Path, hash_seeds: tuple[int, ...] = (1, 2)
+) -> list[dict[str, object]]:
+    """Run ``mdpp solve`` once per hash seed, concurrently; return the plans without timings."""
+    runs = []
+    for seed in hash_seeds:
+        target = out_dir / f"plan-{seed}.json"
+        env = {**os.environ, "PYTHONHASHSEED": str(seed)}
+        command = [sys.executable, "-m", "mdpp_opt", "solve", str(instance), "-o", str(target)]
+        runs.append(
+            (
+                target,
+                subprocess.Popen(
+                    [*command, "--quiet", *args],
+                    env=env,
+                    stdout=subprocess.DEVNULL,
+                    stderr=subprocess.PIPE,
+                    text=True,
+                ),
+            )
+        )
+    plans = []
+    for target, process in runs:
+        _, err = process.communicate(timeout=120)
+        assert process.returncode == 0, err
+        plan = json.loads(target.read_text())
+        plan.pop("timings")
+        plans.append(plan)
+    return plans
+
+
+@pytest.fixture(scope="module")
+def symmetric_map(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A regular grid of identical obstacles: many shortest paths tie in length."""
+    path = tmp_path_factory.mktemp("maps") / "grid.json"
+    path.write_text(json.dumps(grid_instance(9, 4, seed=3)))
+    return path
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["--solver", "enumerate"],
+        ["--solver", "held-karp"],
+        ["--solver", "cp-sat", "--time-limit", "20", "--seed", "5"],
+        ["--solver", "routing", "--time-limit", "1", "--seed", "5"],
+        ["--solver", "auto", "--seed", "3"],
+    ],
+    ids=lambda args: args[1],
+)
+def test_same_input_and_seed_give_the_same_plan(
+    args: list[str], symmetric_map: Path, tmp_path: Path
+) -> None:
+    first, second = solve_in_processes(symmetric_map, args, tmp_path)
+    assert first == second
+    if args[1] in ("enumerate", "held-karp", "cp-sat"):
+        assert first["status"] == "optimal"
+
+
+@pytest.mark.parametrize("name", ["paper.json", "warehouse.json", "maze.json"])
+def test_bundled_examples_plan_the_same_everywhere(name: str, tmp_path: Path) -> None:
+    if not (INSTANCES / name).exists():
+        pytest.skip(f"{name} not bundled")
+    first, second = solve_in_processes(INSTANCES / name, ["--time-limit", "2"], tmp_path)
+    assert first == second
+
+
+def test_routing_bounded_by_solutions_is_repeatable() -> None:
+    points = np.random.default_rng(9).uniform(0, 100, (60, 2))
+    cost = np.hypot(*(points[:, None, :] - points[None, :, :]).transpose(2, 0, 1))
+    runs = [
+        routing(cost, 0, 59, time_limit=60, solution_limit=100, bound=False, seed=s)
+        for s in (1, 1, 2)
+    ]
+    assert runs[0].sequence == runs[1].sequence == runs[2].sequence
+    assert runs[0].length == runs[1].length
+
+
+@pytest.mark.parametrize("name", ["enumerate", "held-karp", "cp-sat"])
+def test_exact_solvers_repeat_in_process(name: str) -> None:
+    points = np.random.default_rng(4).uniform(0, 100, (10, 2))
+    cost = np.hypot(*(points[:, None, :] - points[None, :, :]).transpose(2, 0, 1))
+    solver = SOLVERS[name]
+    first = solver(cost, 0, 9, time_limit=20, seed=7)
+    second = solver(cost, 0, 9, time_limit=20, seed=7)
+    assert first == second
