@@ -9,7 +9,6 @@ import numpy as np
 import shapely
 from scipy.sparse import coo_array
 from scipy.sparse.csgraph import dijkstra
-from scipy.spatial.distance import cdist
 
 from mdpp_opt.errors import UnreachableError
 from mdpp_opt.freespace import FreeSpace, build_free_space
@@ -142,7 +141,7 @@ def terminal_distances(
         # No reflex corner and one piece: free space is convex, every pair sees each other.
         _record(timings, started, time.perf_counter())
         return DistanceMatrix(
-            labels, terminals, cdist(terminals, terminals), terminals.copy(), np.arange(k), None
+            labels, terminals, _pairwise(terminals), terminals.copy(), np.arange(k), None
         )
     graph = build_visibility_graph(free, terminals)
     graph_done = time.perf_counter()
@@ -164,6 +163,13 @@ def terminal_distances(
     return DistanceMatrix(
         labels, terminals, distances, graph.nodes, graph.terminal_nodes, pred, len(graph.rows)
     )
+
+
+def _pairwise(points: np.ndarray) -> np.ndarray:
+    """Euclidean distances between all points; ``hypot`` neither underflows nor overflows on
+    extreme coordinate scales, where squaring the differences would."""
+    diff = points[:, None, :] - points[None, :, :]
+    return np.hypot(diff[..., 0], diff[..., 1])
 
 
 def _record(timings: dict[str, float] | None, started: float, graph_done: float) -> None:

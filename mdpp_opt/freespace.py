@@ -1,10 +1,11 @@
 """Free configuration space: obstacles merged and inflated, boundary shrunk, terminals checked.
 
 The robot is a disk of radius ``r``. Its configuration-space obstacles are the Minkowski sums of
-the obstacles with that disk; the workspace boundary shrinks by the same disk. Disks are replaced
-by circumscribed regular ``ARC_SIDES``-gons, so every point of the modelled outline is at least
-``r`` from the original obstacle (the path keeps its clearance) and at most ``r / cos(pi /
-ARC_SIDES)`` (about 2% more, and only near corners: straight walls are offset exactly by ``r``).
+the obstacles with that disk; the workspace boundary shrinks by the same disk. Straight walls are
+offset exactly by ``r``; the disk's arcs at corners are replaced by circumscribed polylines whose
+sides span at most ``2 pi / ARC_SIDES``, so every point of the modelled outline is at least ``r``
+from the original obstacle (the path keeps its clearance) and at most ``r / cos(pi / ARC_SIDES)``
+from it (about 2% more, and only at corners).
 See ``models/visibility.md`` for the tolerance policy.
 """
 
@@ -21,7 +22,7 @@ from mdpp_opt.errors import InstanceError
 from mdpp_opt.instance import Instance, Point, format_point
 
 ARC_SIDES = 16
-"""Sides of the polygon that stands in for the robot's disk at obstacle corners."""
+"""A full turn of the robot's disk is approximated by this many sides (22.5 degrees each)."""
 
 RELATIVE_TOLERANCE = 1e-9
 """Geometric tolerance as a fraction of the map's extent (scale-free by construction)."""
@@ -102,7 +103,7 @@ def build_free_space(instance: Instance) -> FreeSpace:
     else:
         workspace = _enclosing_box(instance, extent, radius)
     region = shapely.normalize(workspace.difference(blocked))
-    region = _oriented(region)
+    region = _oriented(region, tolerance)
     tester = region.buffer(tolerance, join_style="mitre")
     shapely.prepare(tester)
     _check_terminals(instance, obstacles, tester, tolerance)
@@ -115,24 +116,63 @@ def _inflate(polygon: shapely.Polygon, radius: float) -> BaseGeometry:
 
 
 def _thicken_ring(ring: tuple[Point, ...], radius: float) -> BaseGeometry:
-    """Union of the ring's edges swept by the robot (rectangles) and its corners (polygons).
+    """Union of the ring's edges swept by the robot (rectangles) and fans at its corners.
 
-    Everything within ``radius`` of the ring is covered; nothing farther than
-    ``radius / cos(pi / ARC_SIDES)``.
+    Everything within ``radius`` of the ring is covered, and nothing farther than
+    ``radius / cos(pi / ARC_SIDES)``: walls are offset exactly, and at each corner the arc of
+    the robot's disk that the two rectangles leave open is replaced by a circumscribed polyline
+    (sides tangent to the disk, each spanning at most ``2 pi / ARC_SIDES``).
     """
     pts = _distinct(np.asarray(ring, dtype=float))
     nxt = np.roll(pts, -1, axis=0)
     direction = nxt - pts
     direction /= np.linalg.norm(direction, axis=1, keepdims=True)
-    normal = np.column_stack([-direction[:, 1], direction[:, 0]]) * radius
+    unit_normal = np.column_stack([-direction[:, 1], direction[:, 0]])
+    normal = unit_normal * radius
     rectangles = shapely.polygons(
         np.stack([pts + normal, nxt + normal, nxt - normal, pts - normal], axis=1)
     )
-    circumradius = radius / math.cos(math.pi / ARC_SIDES)
-    angles = 2 * math.pi * np.arange(ARC_SIDES) / ARC_SIDES
-    unit = np.column_stack([np.cos(angles), np.sin(angles)]) * circumradius
-    corners = shapely.polygons(pts[:, None, :] + unit[None, :, :])
-    return shapely.unary_union(np.concatenate([rectangles, corners]))
+    return shapely.unary_union(np.concatenate([rectangles, _corner_fans(pts, unit_normal, radius)]))
+
+
+def _corner_fans(pts: np.ndarray, unit_normal: np.ndarray, radius: float) -> np.ndarray:
+    """Polygons closing the gap the edge rectangles leave on the outer side of each corner.
+
+    At vertex ``i`` the incoming edge's normal turns into the outgoing edge's normal by the
+    ring's turn angle; the gap lies on the side the ring turns away from. Its fan is the corner,
+    the two rectangle corners on that side, and between them the vertices of a polyline
+    circumscribed about the disk, in as few equal steps as keep each below ``2 pi / ARC_SIDES``.
+    """
+    n_in = np.roll(unit_normal, 1, axis=0)
+    n_out = unit_normal
+    turn = np.arctan2(
+        n_in[:, 0] * n_out[:, 1] - n_in[:, 1] * n_out[:, 0], np.sum(n_in * n_out, axis=1)
+    )
+    side = -np.sign(turn)[:, None]
+    first, last = n_in * side, n_out * side
+    start = np.arctan2(first[:, 1], first[:, 0])
+    steps = np.ceil(np.abs(turn) / (2 * math.pi / ARC_SIDES)).astype(int)
+    fans = []
+    # One vectorised batch per step count (at most ARC_SIDES / 2 of them).
+    for m in np.unique(steps[np.abs(turn) > 1e-12]):
+        at = np.flatnonzero((steps == m) & (np.abs(turn) > 1e-12))
+        step = turn[at] / m
+        angles = start[at, None] + step[:, None] * (np.arange(m) + 0.5)[None, :]
+        reach = radius / np.cos(np.abs(step) / 2)
+        mids = pts[at, None, :] + reach[:, None, None] * np.stack(
+            [np.cos(angles), np.sin(angles)], axis=-1
+        )
+        outline = np.concatenate(
+            [
+                pts[at, None, :],
+                (pts[at] + radius * first[at])[:, None, :],
+                mids,
+                (pts[at] + radius * last[at])[:, None, :],
+            ],
+            axis=1,
+        )
+        fans.append(shapely.polygons(outline))
+    return np.concatenate(fans) if fans else np.empty(0, dtype=object)
 
 
 def _enclosing_box(instance: Instance, extent: float, radius: float) -> shapely.Polygon:
@@ -145,9 +185,26 @@ def _enclosing_box(instance: Instance, extent: float, radius: float) -> shapely.
     return shapely.box(x0, y0, x1, y1)
 
 
-def _oriented(region: BaseGeometry) -> BaseGeometry:
-    polygons = [g for g in getattr(region, "geoms", [region]) if isinstance(g, shapely.Polygon)]
-    polygons = [shapely.geometry.polygon.orient(p, sign=1.0) for p in polygons if not p.is_empty]
+def _oriented(region: BaseGeometry, tolerance: float) -> BaseGeometry:
+    """``region`` as oriented polygons, without pieces and holes thinner than the tolerance.
+
+    Unions of many rectangles and fans can leave slivers of area ~1e-16 (rounding in GEOS);
+    a piece whose mean width ``2 * area / perimeter`` is below the tolerance is such noise, not
+    a place a robot can be or an obstacle it must avoid.
+    """
+
+    def thin(ring_or_polygon: BaseGeometry) -> bool:
+        polygon = shapely.Polygon(ring_or_polygon)
+        return 2 * polygon.area < 2 * tolerance * max(polygon.length, tolerance)
+
+    polygons = []
+    for g in getattr(region, "geoms", [region]):
+        if not isinstance(g, shapely.Polygon) or g.is_empty or thin(g.exterior):
+            continue
+        holes = [h for h in g.interiors if not thin(h)]
+        if len(holes) < len(g.interiors):
+            g = shapely.Polygon(g.exterior, holes)
+        polygons.append(shapely.geometry.polygon.orient(g, sign=1.0))
     if len(polygons) == 1:
         return polygons[0]
     return shapely.MultiPolygon(polygons)

@@ -1,0 +1,146 @@
+"""Free space: merging, robot-radius inflation, boundary shrink, corners, terminal checks."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import shapely
+
+from mdpp_opt.errors import InstanceError
+from mdpp_opt.freespace import ARC_SIDES, RELATIVE_TOLERANCE, build_free_space
+from mdpp_opt.instance import Instance, Task
+
+SQUARE = ((0.0, 0.0), (2.0, 0.0), (2.0, 2.0), (0.0, 2.0))
+STAR = tuple(
+    (5 + (3 if i % 2 == 0 else 1.2) * math.cos(i * math.pi / 5),
+     5 + (3 if i % 2 == 0 else 1.2) * math.sin(i * math.pi / 5))
+    for i in range(10)
+)  # fmt: skip
+BOX = ((-5.0, -5.0), (15.0, -5.0), (15.0, 15.0), (-5.0, 15.0))
+CORNER_MARGIN = (2 + 0.505 * math.cos(math.pi / 16), 2 + 0.505 * math.sin(math.pi / 16))
+"""0.505 from the corner (2, 2) of :data:`SQUARE` at 11.25 degrees, where its fan of radius 0.5
+has a vertex at 0.5 / cos(11.25 degrees) = 0.5098: closer to a corner of the polyline than to
+the disk."""
+
+
+def _instance(start=(-4, -4), end=(14, 14), tasks=(), obstacles=(), boundary=None, radius=0.0):
+    return Instance(
+        name="f",
+        start=start,
+        end=end,
+        tasks=tuple(Task(t) for t in tasks),
+        obstacles=tuple(obstacles),
+        boundary=boundary,
+        robot_radius=radius,
+    )
+
+
+@pytest.mark.parametrize("ring", [SQUARE, STAR], ids=["square", "star"])
+@pytest.mark.parametrize("radius", [0.05, 0.7])
+def test_inflation_keeps_the_radius_and_overshoots_only_at_corners(ring, radius) -> None:
+    free = build_free_space(_instance(obstacles=[ring], radius=radius))
+    original = shapely.Polygon(ring)
+    blocked_outline = free.region.interiors[0]
+    vertices = shapely.points(np.asarray(blocked_outline.coords))
+    gaps = shapely.distance(original, vertices)
+    # Every point of the modelled outline keeps at least the radius ...
+    assert original.distance(blocked_outline) >= radius * (1 - 1e-9)
+    # ... and none lies farther than the circumscribed polygon's corners.
+    assert gaps.max() <= radius / math.cos(math.pi / ARC_SIDES) * (1 + 1e-9)
+    # The inflated obstacle contains the true Minkowski sum with the disk.
+    true_sum = original.buffer(radius * (1 - 1e-9), quad_segs=64)
+    assert shapely.Polygon(blocked_outline).covers(true_sum)
+
+
+def test_straight_walls_are_offset_exactly() -> None:
+    free = build_free_space(_instance(obstacles=[SQUARE], radius=0.5))
+    outline = shapely.Polygon(free.region.interiors[0])
+    assert outline.bounds == pytest.approx((-0.5, -0.5, 2.5, 2.5))
+    # Points on the offset walls (not at corners) are free, a hair inside them are not.
+    assert free.tester.covers(shapely.Point(1, 2.5))
+    assert not free.tester.covers(shapely.Point(1, 2.5 - 1e-6))
+
+
+def test_boundary_shrinks_by_the_radius() -> None:
+    box = ((0, 0), (10, 0), (10, 10), (0, 10))
+    free = build_free_space(_instance((5, 5), (5, 5), boundary=box, radius=1.0))
+    assert free.region.equals(shapely.box(1, 1, 9, 9))
+
+
+def test_reflex_corners_of_obstacles_and_of_a_non_convex_boundary() -> None:
+    cup = ((0, 0), (3, 0), (3, 3), (2, 3), (2, 1), (1, 1), (1, 3), (0, 3))
+    ell = ((-5, -5), (15, -5), (15, 4), (8, 4), (8, 15), (-5, 15))
+    free = build_free_space(_instance((-4, -4), (-4, 14), obstacles=[cup], boundary=ell))
+    corners = {tuple(p) for p in free.corners.tolist()}
+    assert corners == {(0, 0), (3, 0), (3, 3), (2, 3), (1, 3), (0, 3), (8, 4)}
+    # Each corner's neighbours are its ring neighbours in free space.
+    for corner, prev, nxt in zip(free.corners, free.corner_prev, free.corner_next, strict=True):
+        assert np.hypot(*(prev - corner)) > 0 and np.hypot(*(nxt - corner)) > 0
+
+
+def test_collinear_and_merged_vertices_are_not_corners() -> None:
+    left = ((0, 0), (1, 0), (1, 1), (0, 1))
+    right = ((1, 0), (2, 0), (2, 1), (1, 1))
+    free = build_free_space(_instance(obstacles=[left, right, ((5, 5), (6, 5), (7, 5), (7, 7))]))
+    corners = {tuple(p) for p in free.corners.tolist()}
+    assert corners == {(0, 0), (2, 0), (2, 1), (0, 1), (5, 5), (7, 5), (7, 7)}
+
+
+def test_corner_to_corner_contact_is_a_pinch() -> None:
+    free = build_free_space(
+        _instance(obstacles=[((0, 0), (1, 0), (1, 1), (0, 1)), ((1, 1), (2, 1), (2, 2), (1, 2))])
+    )
+    assert free.pinches.tolist() == [[1.0, 1.0]]
+    assert (1.0, 1.0) not in {tuple(p) for p in free.corners.tolist()}
+
+
+def test_tolerance_is_relative_to_the_map() -> None:
+    small = build_free_space(_instance((-4e-3, -4e-3), (14e-3, 14e-3)))
+    large = build_free_space(_instance((-4e3, -4e3), (14e3, 14e3)))
+    assert small.tolerance == pytest.approx(RELATIVE_TOLERANCE * 18e-3)
+    assert large.tolerance == pytest.approx(RELATIVE_TOLERANCE * 18e3)
+
+
+def test_no_boundary_means_a_box_far_around_everything() -> None:
+    free = build_free_space(_instance(obstacles=[SQUARE]))
+    x0, y0, x1, y1 = free.region.bounds
+    assert x0 <= -4 - 18 and y0 <= -4 - 18 and x1 >= 14 + 18 and y1 >= 14 + 18
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "element", "message"),
+    [
+        ({"tasks": [(1, 1)], "obstacles": [SQUARE]}, "task 0", r"task 0 at \(1, 1\) lies inside obstacle 0"),
+        ({"start": (20, 0), "boundary": BOX}, "start", r"start at \(20, 0\) lies outside the boundary"),
+        (
+            {"tasks": [(1, 0.5)], "obstacles": [((0, 0), (1, 0), (1, 1), (0, 1)), ((1, 0), (2, 0), (2, 1), (1, 1))]},
+            "task 0",
+            r"task 0 at \(1, 0.5\) lies on obstacle \d where it meets another obstacle",
+        ),
+        (
+            {"end": (-5, 1), "obstacles": [((-5, 0), (0, 0), (0, 2), (-5, 2))], "boundary": BOX},
+            "end",
+            r"end at \(-5, 1\) lies on obstacle 0 where it meets another obstacle or the boundary",
+        ),
+        (
+            # Off the corner (2, 2) by more than the radius, towards a vertex of its fan.
+            {"tasks": [CORNER_MARGIN], "obstacles": [SQUARE], "radius": 0.5},
+            "task 0",
+            r"task 0 at .* lies within the corner margin of the robot radius 0.5 around obstacle 0",
+        ),
+    ],
+    ids=["inside", "outside-boundary", "shared-edge", "edge-on-boundary", "corner-margin"],
+)  # fmt: skip
+def test_terminal_errors_name_the_element(kwargs, element, message) -> None:
+    with pytest.raises(InstanceError, match=message) as info:
+        build_free_space(_instance(**kwargs))
+    assert info.value.element == element
+
+
+def test_terminals_on_vertices_edges_and_the_boundary_are_allowed() -> None:
+    box = ((0, 0), (10, 0), (10, 10), (0, 10))
+    build_free_space(
+        _instance((0, 5), (10, 10), [(2, 2), (1, 0), (4, 4)], [((2, 0), (4, 0), (4, 4), (2, 2))], box)
+    )  # fmt: skip
