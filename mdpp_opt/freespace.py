@@ -77,7 +77,10 @@ def map_extent(instance: Instance) -> float:
     coords = np.asarray(points, dtype=float)
     span = float(np.max(coords.max(axis=0) - coords.min(axis=0)))
     scale = max(span, 1e-4 * float(np.abs(coords).max()))
-    return max(scale, 1e-12)
+    # The robot's radius is a length of the map too: when every point coincides (one spot, no
+    # obstacles) the workspace is a box of size ~radius, and a tolerance of 1e-9 * 1e-12 would
+    # make GEOS buffer it into nothing, rejecting every terminal.
+    return max(scale, instance.robot_radius, 1e-12)
 
 
 def build_free_space(instance: Instance) -> FreeSpace:
