@@ -154,7 +154,9 @@ def _corner_fans(pts: np.ndarray, unit_normal: np.ndarray, radius: float) -> np.
     side = -np.sign(turn)[:, None]
     first, last = n_in * side, n_out * side
     start = np.arctan2(first[:, 1], first[:, 0])
-    steps = np.ceil(np.abs(turn) / (2 * math.pi / ARC_SIDES)).astype(int)
+    # The slack keeps exact multiples of the step (a right angle: 4 steps) from flipping to one
+    # more step on rounding, which would make the outline depend on the map's scale.
+    steps = np.maximum(1, np.ceil(np.abs(turn) / (2 * math.pi / ARC_SIDES) - 1e-7)).astype(int)
     fans = []
     # One vectorised batch per step count (at most ARC_SIDES / 2 of them).
     for m in np.unique(steps[np.abs(turn) > 1e-12]):

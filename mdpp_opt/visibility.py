@@ -102,6 +102,13 @@ def build_visibility_graph(free: FreeSpace, terminals: np.ndarray) -> Visibility
     # of cross products with them.
     to_prev = _unit(free.corner_prev - corners)
     to_next = _unit(free.corner_next - corners)
+    # A neighbour within the tolerance of the segment's line counts as on it. For short ring
+    # edges far from the origin that angle exceeds TANGENT_TOLERANCE: coordinates there carry
+    # absolute rounding errors that a purely angular threshold would mistake for a side.
+    shortest = np.minimum(
+        np.hypot(*(free.corner_prev - corners).T), np.hypot(*(free.corner_next - corners).T)
+    )
+    slack = np.maximum(TANGENT_TOLERANCE, free.tolerance / np.maximum(shortest, free.tolerance))
     occluders = _Occluders.build(free, nodes)
     walls = _Walls.build(free)
     rows: list[np.ndarray] = []
@@ -110,7 +117,7 @@ def build_visibility_graph(free: FreeSpace, terminals: np.ndarray) -> Visibility
     block_rows = max(1, BLOCK_PAIRS // max(total, 1))
     for first in range(0, total, block_rows):
         last = min(total, first + block_rows)
-        i, j = _tangent_pairs(nodes, n, to_prev, to_next, first, last)
+        i, j = _tangent_pairs(nodes, n, to_prev, to_next, slack, first, last)
         stats["tangent"] += len(i)
         keep = ~occluders.blocked(nodes, i, j)
         i, j = i[keep], j[keep]
@@ -150,6 +157,7 @@ def _tangent_pairs(
     n_corners: int,
     to_prev: np.ndarray,
     to_next: np.ndarray,
+    slack: np.ndarray,
     first: int,
     last: int,
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -175,6 +183,7 @@ def _tangent_pairs(
             to_prev[at, 1, None],
             to_next[at, 0, None],
             to_next[at, 1, None],
+            slack[at, None],
         )
     i, j = np.nonzero(ok)
     i += first
@@ -189,6 +198,7 @@ def _tangent_pairs(
             to_prev[jj, 1],
             to_next[jj, 0],
             to_next[jj, 1],
+            slack[jj],
         )
         keep = np.ones(len(i), dtype=bool)
         keep[at_j[split]] = False
@@ -203,6 +213,7 @@ def _splits(
     uy: np.ndarray,
     wx: np.ndarray,
     wy: np.ndarray,
+    slack: np.ndarray,
 ) -> np.ndarray:
     """Whether direction ``d`` leaves the corner with its neighbours ``u``, ``w`` on both sides.
 
@@ -214,7 +225,7 @@ def _splits(
     cw = dx * wy - dy * wx
     # Strict sides beyond a tiny angle: a neighbour on the line itself (running along an edge)
     # keeps the pair. The L1 norm stands in for |d| (within a factor 1.41, no square root).
-    limit = TANGENT_TOLERANCE * (np.abs(dx) + np.abs(dy))
+    limit = slack * (np.abs(dx) + np.abs(dy))
     return ((cu > limit) & (cw < -limit)) | ((cu < -limit) & (cw > limit))
 
 
@@ -291,8 +302,11 @@ class _Occluders:
         )
         gap = np.minimum.reduceat(np.hypot(*(a + along[:, None] * edge).T), pair_start)
         first_angle = np.arctan2(a[pair_start, 1], a[pair_start, 0])
-        lo_angle = first_angle + low + ANGLE_MARGIN
-        hi_angle = first_angle + high - ANGLE_MARGIN
+        # The margin covers rounding of the directions too: vertices at distance ``gap`` are
+        # known to about the tolerance, that is to ``tolerance / gap`` radians.
+        margin = np.maximum(ANGLE_MARGIN, 4 * free.tolerance / np.maximum(gap, free.tolerance))
+        lo_angle = first_angle + low + margin
+        hi_angle = first_angle + high - margin
         # Unusable: the node is enclosed by the ring (winding a full turn), touches it (its own
         # obstacle, or a terminal on an edge: the arc argument needs the node strictly outside),
         # or the arc is empty after the margin.
@@ -301,13 +315,14 @@ class _Occluders:
         # Keep each row's usable occluders first, so a row's list ends at its first -1.
         order = np.argsort(table < 0, axis=1, kind="stable")
         table = np.take_along_axis(table, order, axis=1)
-        # A tiny relative pad keeps a segment ending on the farthest vertex out of the test.
+        # A small pad keeps a segment ending on (or within the tolerance of) the farthest
+        # vertex out of the test.
         return cls(
             table,
             np.column_stack([np.cos(lo_angle), np.sin(lo_angle)]),
             np.column_stack([np.cos(hi_angle), np.sin(hi_angle)]),
             hi_angle - lo_angle >= np.pi,
-            reach2 * (1 + 1e-7),
+            (np.sqrt(reach2) * (1 + 1e-7) + 4 * free.tolerance) ** 2,
         )
 
     def blocked(self, nodes: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:

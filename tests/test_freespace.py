@@ -109,30 +109,38 @@ def test_no_boundary_means_a_box_far_around_everything() -> None:
     assert x0 <= -4 - 18 and y0 <= -4 - 18 and x1 >= 14 + 18 and y1 >= 14 + 18
 
 
-@pytest.mark.parametrize(
-    ("kwargs", "element", "message"),
-    [
-        ({"tasks": [(1, 1)], "obstacles": [SQUARE]}, "task 0", r"task 0 at \(1, 1\) lies inside obstacle 0"),
-        ({"start": (20, 0), "boundary": BOX}, "start", r"start at \(20, 0\) lies outside the boundary"),
-        (
-            {"tasks": [(1, 0.5)], "obstacles": [((0, 0), (1, 0), (1, 1), (0, 1)), ((1, 0), (2, 0), (2, 1), (1, 1))]},
-            "task 0",
-            r"task 0 at \(1, 0.5\) lies on obstacle \d where it meets another obstacle",
-        ),
-        (
-            {"end": (-5, 1), "obstacles": [((-5, 0), (0, 0), (0, 2), (-5, 2))], "boundary": BOX},
-            "end",
-            r"end at \(-5, 1\) lies on obstacle 0 where it meets another obstacle or the boundary",
-        ),
-        (
-            # Off the corner (2, 2) by more than the radius, towards a vertex of its fan.
-            {"tasks": [CORNER_MARGIN], "obstacles": [SQUARE], "radius": 0.5},
-            "task 0",
-            r"task 0 at .* lies within the corner margin of the robot radius 0.5 around obstacle 0",
-        ),
-    ],
-    ids=["inside", "outside-boundary", "shared-edge", "edge-on-boundary", "corner-margin"],
-)  # fmt: skip
+HALVES = [((0, 0), (1, 0), (1, 1), (0, 1)), ((1, 0), (2, 0), (2, 1), (1, 1))]
+ON_BOUNDARY = [((-5, 0), (0, 0), (0, 2), (-5, 2))]
+ERRORS = {
+    "inside": (
+        {"tasks": [(1, 1)], "obstacles": [SQUARE]},
+        "task 0",
+        r"task 0 at \(1, 1\) lies inside obstacle 0",
+    ),
+    "outside-boundary": (
+        {"start": (20, 0), "boundary": BOX},
+        "start",
+        r"start at \(20, 0\) lies outside the boundary",
+    ),
+    "shared-edge": (
+        {"tasks": [(1, 0.5)], "obstacles": HALVES},
+        "task 0",
+        r"task 0 at \(1, 0.5\) lies on obstacle \d where it meets another obstacle",
+    ),
+    "edge-on-boundary": (
+        {"end": (-5, 1), "obstacles": ON_BOUNDARY, "boundary": BOX},
+        "end",
+        r"end at \(-5, 1\) lies on obstacle 0 where it meets another obstacle or the boundary",
+    ),
+    "corner-margin": (
+        {"tasks": [CORNER_MARGIN], "obstacles": [SQUARE], "radius": 0.5},
+        "task 0",
+        r"task 0 at .* lies within the corner margin of the robot radius 0.5 around obstacle 0",
+    ),
+}
+
+
+@pytest.mark.parametrize(("kwargs", "element", "message"), ERRORS.values(), ids=ERRORS.keys())
 def test_terminal_errors_name_the_element(kwargs, element, message) -> None:
     with pytest.raises(InstanceError, match=message) as info:
         build_free_space(_instance(**kwargs))
@@ -141,6 +149,5 @@ def test_terminal_errors_name_the_element(kwargs, element, message) -> None:
 
 def test_terminals_on_vertices_edges_and_the_boundary_are_allowed() -> None:
     box = ((0, 0), (10, 0), (10, 10), (0, 10))
-    build_free_space(
-        _instance((0, 5), (10, 10), [(2, 2), (1, 0), (4, 4)], [((2, 0), (4, 0), (4, 4), (2, 2))], box)
-    )  # fmt: skip
+    wedge = ((2, 0), (4, 0), (4, 4), (2, 2))
+    build_free_space(_instance((0, 5), (10, 10), [(2, 2), (1, 0), (4, 4)], [wedge], box))

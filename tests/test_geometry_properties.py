@@ -116,9 +116,10 @@ def test_f_is_a_metric(kwargs: dict, data: st.DataObject) -> None:
 def test_scaling_the_map_scales_f(kwargs: dict, factor: float, offset: tuple) -> None:
     instance, free = settle_instance(**kwargs)
     f = terminal_distances(free, np.asarray(instance.terminals)).distances
-    moved = scaled(instance, factor, offset)
+    # The offset is in the map's units (a site plan in UTM coordinates): about 1e5 to 1e6 times
+    # the map's size, which leaves some 1e-10 of relative precision.
+    moved = scaled(instance, factor, (offset[0] * factor, offset[1] * factor))
     g = terminal_distances(build_free_space(moved), np.asarray(moved.terminals)).distances
-    # Shifting by 4e6 leaves about 1e-10 of relative precision in the map's own units.
     assert_same_f(g, f * factor, rel=1e-7 if offset != (0.0, 0.0) else 1e-9)
 
 
