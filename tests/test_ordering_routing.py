@@ -64,3 +64,33 @@ def test_routing_stops_on_request_and_offers_incumbent() -> None:
     assert_valid(cost, start, end, result.sequence)
     assert incumbent.best is not None
     assert incumbent.best.length <= result.length + 1e-9
+
+
+def test_subproblem_contracts_outside_stretches_into_chains() -> None:
+    from mdpp_opt.ordering.routing_lns import subproblem
+
+    sub = subproblem(10, np.array([2, 3, 7]))
+    # fixed start 1, free 2 3, chain 4..6 as its two ends, free 7, fixed end 8
+    assert sub.positions.tolist() == [1, 2, 3, 4, 6, 7, 8]
+    assert sub.chains == ((3, 4),)
+    assert (sub.first, sub.last) == (1, 8)
+    single = subproblem(6, np.array([0, 2, 5]))  # a one-node gap is an ordinary node
+    assert single.positions.tolist() == [0, 1, 2, 3, 4, 5]
+    assert single.chains == ((3, 4),)
+
+
+@pytest.mark.parametrize("closed", [False, True])
+def test_region_search_on_long_route(closed: bool) -> None:
+    from mdpp_opt.ordering import routing as routing_solver
+
+    cost, start, end = problem(8, 160, closed)
+    first = routing_solver(cost, start, end, time_limit=30, solution_limit=1, bound=False)
+    result = routing_solver(cost, start, end, time_limit=1.5, bound=False)
+    assert_valid(cost, start, end, result.sequence)
+    assert result.length < first.length  # the regions improved the Christofides route
+    again = [
+        routing_solver(cost, start, end, time_limit=60, solution_limit=6, seed=4, bound=False)
+        for _ in range(2)
+    ]
+    assert again[0].sequence == again[1].sequence
+    assert_valid(cost, start, end, again[0].sequence)

@@ -8,6 +8,7 @@ itself, so its result is ``"feasible"`` with a Held-Karp ``lower_bound`` that ce
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 
@@ -31,8 +32,14 @@ COST_RESOLUTION = 10_000_000
 _FIRST_SOLUTION = routing_enums_pb2.FirstSolutionStrategy
 _METAHEURISTIC = routing_enums_pb2.LocalSearchMetaheuristic
 
+LNS_MIN_NODES = 100
+"""From this many nodes on (symmetric costs), the route is improved region by region
+(:mod:`mdpp_opt.ordering.routing_lns`) instead of by guided local search on the whole route."""
+
 # How often the waiting thread looks at the stop request while the search runs in the worker.
 _POLL_SECONDS = 0.05
+# Solutions of guided local search per region when the search must be repeatable.
+_SUB_SOLUTIONS = 15
 # Least time between two extractions of the full route inside the solution callback: reading k
 # next-variables per improvement would otherwise dominate on thousands of nodes.
 _OFFER_INTERVAL = 0.25
@@ -107,15 +114,17 @@ def routing(
         a quarter); ``None`` gives the search :func:`default_time_limit` and the bound
         :func:`~mdpp_opt.ordering.lower_bound.routing_bound_time` on top.
     seed
-        Unused: OR-Tools' local search has no random choices. A search bounded by
-        ``solution_limit`` (not by wall time) is therefore repeatable; one bounded by wall time
-        may stop at a different solution from run to run.
+        Order in which the region search visits its regions (routes of
+        :data:`LNS_MIN_NODES` nodes or more); OR-Tools' own local search has no random choices.
+        A search bounded by ``solution_limit`` (not by wall time) is therefore repeatable; one
+        bounded by wall time may stop at a different solution from run to run.
     incumbent
         Receives improving routes during the search; its stop request cancels the search
         within about ``0.1`` s, and the best route so far is returned.
     solution_limit
-        Stop after this many solutions of the local search (for repeatable results); the time
-        limit still applies.
+        For repeatable results: stop after this many solutions of the local search, or, for
+        the region search, after this many regions (each bounded by a number of solutions, not
+        by time). The time limit then does not cut the region search short.
     bound
         Compute a Held-Karp lower bound for the result (see :mod:`mdpp_opt.ordering.lower_bound`).
 
@@ -128,10 +137,11 @@ def routing(
     -----
     The model (``models/routing.md``): ``RoutingIndexManager(k, 1, [start], [end])``, every task a
     mandatory node, arc costs ``rint(f_ij * scale)`` registered with ``RegisterTransitMatrix``;
-    first solution by path-cheapest-arc, then guided local search. The reported length is the sum
+    first solution by path-cheapest-arc, then guided local search; from :data:`LNS_MIN_NODES`
+    nodes on (symmetric costs) a Christofides first route improved region by region
+    (:mod:`mdpp_opt.ordering.routing_lns`). The reported length is the sum
     of the float costs along the route, not the scaled integers.
     """
-    del seed  # see the docstring: the search is deterministic for a fixed solution count
     matrix = check_problem(cost, start, end)
     trivial = trivial_result(matrix, start, end)
     if trivial is not None:
@@ -151,7 +161,12 @@ def routing(
     model.SetArcCostEvaluatorOfAllVehicles(transit)
 
     params = pywrapcp.DefaultRoutingSearchParameters()
-    params.first_solution_strategy = _FIRST_SOLUTION.PATH_CHEAPEST_ARC
+    # Long symmetric routes: OR-Tools' Christofides tour (about 10% above the optimum on random
+    # points, 0.4 s at 1,000 nodes), then region-by-region search; see models/routing.md.
+    regions = k >= LNS_MIN_NODES and bool(np.array_equal(matrix, matrix.T))
+    params.first_solution_strategy = (
+        _FIRST_SOLUTION.CHRISTOFIDES if regions else _FIRST_SOLUTION.PATH_CHEAPEST_ARC
+    )
     params.local_search_metaheuristic = _METAHEURISTIC.GUIDED_LOCAL_SEARCH
     # Building the model above counts against the caller's limit; so does the lower bound
     # computed after the search when the caller set the limit (so ``--time-limit`` bounds the
@@ -166,7 +181,10 @@ def routing(
     reserved = bound_seconds if time_limit is not None else 0.0
     remaining = max(0.05, limit - reserved - (time.monotonic() - began))
     params.time_limit.FromMilliseconds(int(remaining * 1000))
-    if solution_limit is not None:
+    search_deadline = time.monotonic() + remaining
+    if regions:
+        params.solution_limit = 1  # only the first route; the regions do the rest
+    elif solution_limit is not None:
         params.solution_limit = int(solution_limit)
 
     best_cost = [np.iinfo(np.int64).max]
@@ -203,11 +221,20 @@ def routing(
 
         model.AddSearchMonitor(model.solver().CustomLimit(stop_now))
     solution = _solve_interruptibly(model, params, incumbent, found)
+    if solution is None and regions and not (incumbent is not None and incumbent.stop_requested):
+        # OR-Tools' Christofides fails (status FAIL) on some closed tours (start = end);
+        # path-cheapest-arc always finds a route.
+        params.first_solution_strategy = _FIRST_SOLUTION.PATH_CHEAPEST_ARC
+        solution = _solve_interruptibly(model, params, incumbent, found)
     if solution is None:
         if incumbent is not None and incumbent.stop_requested:
             raise SearchInterrupted("stopped before the first route was found; nothing written")
         raise SolverError(f"OR-Tools routing found no route (status {model.status()})")
     sequence = _route(model, manager, solution.Value)
+    if regions and not (incumbent is not None and incumbent.stop_requested):
+        sequence = _improve_by_regions(
+            matrix, integers, sequence, search_deadline, seed, solution_limit, incumbent
+        )
     length = sequence_length(matrix, sequence)
     lower: float | None = None
     stopped = incumbent is not None and incumbent.stop_requested
@@ -226,6 +253,69 @@ def routing(
     if incumbent is not None:
         incumbent.offer(result)
     return result
+
+
+def _improve_by_regions(
+    matrix: np.ndarray,
+    integers: np.ndarray,
+    sequence: tuple[int, ...],
+    deadline: float,
+    seed: int,
+    solution_limit: int | None,
+    incumbent: Incumbent | None,
+) -> tuple[int, ...]:
+    """Run :func:`~mdpp_opt.ordering.routing_lns.improve_by_regions` on a first route.
+
+    With ``solution_limit`` the search takes that many region steps, each bounded by a fixed
+    number of OR-Tools solutions rather than by time, so it repeats exactly for a given seed.
+    """
+    from mdpp_opt.ordering.routing_lns import improve_by_regions
+
+    last_offer = [0.0]
+
+    def offer(route: np.ndarray, length: float) -> None:
+        now = time.monotonic()
+        if incumbent is not None and now - last_offer[0] >= _OFFER_INTERVAL:
+            last_offer[0] = now
+            nodes = tuple(map(int, route))
+            if closed:
+                nodes = (*nodes[:-1], nodes[0])
+            incumbent.offer(OrderResult(nodes, length, FEASIBLE))
+
+    route = np.asarray(sequence, dtype=np.intp)
+    closed = route[0] == route[-1]
+    if closed:
+        # The region search wants every node once: give the returning start its own index k.
+        k = len(matrix)
+        matrix = _with_copy_of(matrix, int(route[0]))
+        integers = _with_copy_of(integers, int(route[0]))
+        route = route.copy()
+        route[-1] = k
+    route = improve_by_regions(
+        matrix,
+        integers,
+        route,
+        deadline=math.inf if solution_limit is not None else deadline,
+        seed=seed,
+        max_steps=solution_limit,
+        sub_solution_limit=None if solution_limit is None else _SUB_SOLUTIONS,
+        should_stop=(lambda: incumbent.stop_requested) if incumbent is not None else None,
+        on_improvement=offer,
+    )
+    if closed:
+        route[-1] = route[0]
+    return tuple(map(int, route))
+
+
+def _with_copy_of(matrix: np.ndarray, node: int) -> np.ndarray:
+    """``matrix`` with one more row and column, copies of ``node``'s."""
+    k = len(matrix)
+    grown = np.empty((k + 1, k + 1), dtype=matrix.dtype)
+    grown[:k, :k] = matrix
+    grown[k, :k] = matrix[node]
+    grown[:k, k] = matrix[:, node]
+    grown[k, k] = 0
+    return grown
 
 
 def _solve_interruptibly(
