@@ -7,6 +7,7 @@ import re
 
 from mdpp_opt.errors import InstanceError
 from mdpp_opt.instance import Instance, Task
+from mdpp_opt.readers.fields import MAX_MAGNITUDE
 
 SUPPORTED_METRICS = ("EUC_2D", "CEIL_2D")
 
@@ -104,6 +105,11 @@ def read_tsplib(text: str, default_name: str) -> Instance:
         if not line:
             continue
         first = line.split()[0].rstrip(":")
+        if first == "FIXED_EDGES_SECTION":
+            # Also valid after the coordinates: ignoring it would plan a different problem.
+            _, more = _fixed_edges(lines, offset)
+            fixed = [*fixed, *more]
+            break
         if first == "EOF" or first in _SECTIONS:
             break
         parts = line.split()
@@ -193,6 +199,12 @@ def _coordinate(text: str, line: int) -> float:
     if not math.isfinite(value):
         raise InstanceError(
             f"NODE_COORD_SECTION line {line}: bad coordinate {_short(text)}",
+            "NODE_COORD_SECTION",
+        )
+    if abs(value) > MAX_MAGNITUDE:  # the geometry's tolerances (and squares) break down
+        raise InstanceError(
+            f"NODE_COORD_SECTION line {line}: coordinate {_short(text)} is too large"
+            f" (at most {MAX_MAGNITUDE:g} in magnitude)",
             "NODE_COORD_SECTION",
         )
     return value
