@@ -1,0 +1,167 @@
+"""Every applicable ordering solver on one problem, side by side (``mdpp compare``)."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from mdpp_opt.errors import SolverError
+from mdpp_opt.ordering import EXACT_SOLVERS, OPTIMAL, SOLVERS
+from mdpp_opt.ordering.base import check_problem
+
+SKIPPED = "skipped"
+
+AGREEMENT = 1e-6
+"""Relative difference beyond which two lengths count as different."""
+
+
+@dataclass(frozen=True)
+class CompareRow:
+    """One solver's outcome.
+
+    Attributes
+    ----------
+    solver
+        Registry name.
+    status
+        ``"optimal"``, ``"feasible"``, or ``"skipped"`` (the solver refused the size).
+    length, lower_bound
+        As in :class:`~mdpp_opt.ordering.base.OrderResult` (``None`` when skipped / unknown).
+    gap
+        ``(length - B) / length`` with ``B`` the best lower bound any solver proved, so every
+        row is measured against the same certificate; ``None`` when unknown.
+    seconds
+        Wall-clock time of the call.
+    note
+        Why the solver was skipped.
+    sequence
+        The order found.
+    """
+
+    solver: str
+    status: str
+    length: float | None
+    lower_bound: float | None
+    gap: float | None
+    seconds: float
+    note: str = ""
+    sequence: tuple[int, ...] | None = None
+
+
+def compare(
+    cost: np.ndarray,
+    start: int,
+    end: int,
+    time_limit: float | None = None,
+    *,
+    solvers: Sequence[str] | None = None,
+    seed: int = 0,
+) -> list[CompareRow]:
+    """Run every solver (``auto`` aside, which only dispatches) on the same problem.
+
+    Parameters
+    ----------
+    cost, start, end
+        The ordering problem (see :mod:`mdpp_opt.ordering.base`).
+    time_limit
+        Seconds given to each solver (``None``: each solver's default).
+    solvers
+        Names to run, in order; default every registered solver except ``auto``.
+    seed
+        Passed to every solver.
+
+    Returns
+    -------
+    list of CompareRow
+        One row per solver, in the order run. A solver that refuses the size (a
+        :class:`~mdpp_opt.errors.SolverError` at once, e.g. enumeration beyond 10 tasks) is a
+        ``"skipped"`` row whose note gives its reason.
+    """
+    matrix = check_problem(cost, start, end)
+    names = [name for name in SOLVERS if name != "auto"] if solvers is None else list(solvers)
+    outcomes: list[tuple[str, float, object]] = []
+    for name in names:
+        began = time.perf_counter()
+        try:
+            result = SOLVERS[name](matrix, start, end, time_limit=time_limit, seed=seed)
+        except SolverError as exc:
+            outcomes.append((name, time.perf_counter() - began, exc))
+            continue
+        outcomes.append((name, time.perf_counter() - began, result))
+    bounds = [
+        out.lower_bound
+        for _, _, out in outcomes
+        if not isinstance(out, Exception) and out.lower_bound is not None
+    ]
+    best_bound = max(bounds) if bounds else None
+    rows = []
+    for name, seconds, out in outcomes:
+        if isinstance(out, Exception):
+            rows.append(CompareRow(name, SKIPPED, None, None, None, seconds, note=str(out)))
+            continue
+        gap = None
+        if best_bound is not None and out.length > 0:
+            gap = max(0.0, (out.length - best_bound) / out.length)
+        elif best_bound is not None:
+            gap = 0.0
+        rows.append(
+            CompareRow(
+                name,
+                out.status,
+                out.length,
+                out.lower_bound,
+                gap,
+                seconds,
+                sequence=out.sequence,
+            )
+        )
+    return rows
+
+
+def disagreements(rows: Sequence[CompareRow], rel: float = AGREEMENT) -> list[str]:
+    """What is inconsistent among the rows: empty when all is well.
+
+    Two things cannot both be right: two solvers proving different optima (``"optimal"``
+    lengths differing by more than ``rel``), and any length below a bound some solver proved
+    (a bound above an actual route, or a route "shorter" than a proven optimum).
+    """
+    problems = []
+    proven = [r for r in rows if r.status == OPTIMAL and r.length is not None]
+    for i, a in enumerate(proven):
+        for b in proven[i + 1 :]:
+            if abs(a.length - b.length) > rel * max(1.0, abs(a.length), abs(b.length)):
+                problems.append(
+                    f"{a.solver} and {b.solver} both claim optimal but differ: "
+                    f"{a.length:.6f} vs {b.length:.6f}"
+                )
+    for bound_row in rows:
+        if bound_row.lower_bound is None:
+            continue
+        for r in rows:
+            if r.length is None:
+                continue
+            if r.length < bound_row.lower_bound - rel * max(1.0, abs(bound_row.lower_bound)):
+                problems.append(
+                    f"{r.solver} found {r.length:.6f}, below the lower bound "
+                    f"{bound_row.lower_bound:.6f} proven by {bound_row.solver}"
+                )
+    return problems
+
+
+def exact_solvers_disagree(rows: Sequence[CompareRow], rel: float = AGREEMENT) -> bool:
+    """Whether the rows contradict each other (see :func:`disagreements`)."""
+    return bool(disagreements(rows, rel))
+
+
+__all__ = [
+    "AGREEMENT",
+    "EXACT_SOLVERS",
+    "SKIPPED",
+    "CompareRow",
+    "compare",
+    "disagreements",
+    "exact_solvers_disagree",
+]
