@@ -79,6 +79,27 @@ FILE_CASES: dict[str, tuple[tuple[str, ...], str]] = {
     "end_within_robot_radius_of_boundary.json": ((), "end at (19.8, 19) is 0.2 from the boundary"),
     "unreachable_task_pocket.json": ((), "task 2 at (13, 13) cannot be reached"),
     "unreachable_end_wall.json": ((), "end at (19, 19) cannot be reached"),
+    # GeoJSON instances
+    "geojson_without_start.geojson": ((), "GeoJSON has no start point"),
+    "geojson_two_starts.geojson": ((), "feature 13: a second start point"),
+    "geojson_not_a_feature_collection.geojson": ((), "must be a FeatureCollection"),
+    "geojson_unknown_role.geojson": ((), "feature 1: unknown role 'wall'"),
+    "geojson_feature_without_role.geojson": ((), "feature 1 has no 'role' property"),
+    "geojson_line_as_obstacle.geojson": ((), "feature 1 (obstacle) needs a Polygon"),
+    "geojson_polygon_with_hole.geojson": ((), "feature 1 (obstacle): polygons with holes"),
+    "geojson_nan_vertex.geojson": ((), "feature 1 (obstacle) vertex 0 x must be finite"),
+    # TSPLIB files
+    "tsplib_truncated.tsp": ((), "NODE_COORD_SECTION line 8: expected 'node x y'"),
+    "tsplib_header_only.tsp": ((), "no NODE_COORD_SECTION"),
+    "tsplib_not_tsplib.tsp": ((), "TSPLIB line 1: cannot read"),
+    "tsplib_unsupported_metric_geo.tsp": ((), "unsupported EDGE_WEIGHT_TYPE GEO"),
+    "tsplib_unsupported_type_atsp.tsp": ((), "unsupported TSPLIB TYPE ATSP"),
+    "tsplib_negative_dimension.tsp": ((), "DIMENSION must be an integer of at least 2"),
+    "tsplib_node_beyond_dimension.tsp": ((), "node 3 outside 1..2"),
+    "tsplib_nan_coordinate.tsp": ((), "line 7: bad coordinate 'nan'"),
+    "tsplib_huge_coordinate.tsp": ((), "line 7: coordinate '1e300' is too large"),
+    "tsplib_two_fixed_edges.tsp": ((), "FIXED_EDGES_SECTION with 2 edges"),
+    "tsplib_fixed_edge_out_of_range.tsp": ((), "FIXED_EDGES_SECTION node 9 outside 1..3"),
     # sizes an exact solver refuses
     "enumerate_eleven_tasks.json": (("--solver", "enumerate"), "refuses more than 10 tasks"),
     "held_karp_forty_tasks.json": (("--solver", "held-karp"), "held-karp needs"),
@@ -212,12 +233,10 @@ def test_unwritable_output_is_one_line(tmp_path: Path) -> None:
     assert sorted(os.listdir(tmp_path)) == ["plan.json"]
 
 
-SUBPROCESS_SAMPLE = [
+SUBPROCESS_SAMPLE = [  # each real process spends ~1.5 s importing OR-Tools: a sample only
     "not_utf8.json",
-    "deep_nesting_arrays.json",
-    "nan_coordinate.json",
-    "obstacle_self_intersecting.json",
-    "task_inside_obstacle.json",
+    "geojson_without_start.geojson",
+    "tsplib_truncated.tsp",
     "unreachable_task_pocket.json",
     "enumerate_eleven_tasks.json",
 ]
