@@ -412,7 +412,8 @@ class _Walls:
 
     @classmethod
     def build(cls, free: FreeSpace) -> _Walls:
-        """Bin every ring edge of ``free.tester`` into the cells its bounding box overlaps."""
+        """Bin the ring edges of ``free.tester``, cut into pieces no longer than a cell, into
+        the cells their bounding boxes overlap."""
         rings = [
             np.asarray(ring.coords, dtype=float)
             for polygon in getattr(free.tester, "geoms", [free.tester])
@@ -428,6 +429,20 @@ class _Walls:
         nx = int((hi[0] - lo[0]) // cell) + 1
         ny = int((hi[1] - lo[1]) // cell) + 1
         x0, y0 = float(lo[0]), float(lo[1])
+        # Long edges (boundary walls, long diagonals) are cut into cell-long pieces: binned
+        # whole, a diagonal would sit in every cell of its bounding box.
+        parts = np.maximum(1, np.ceil(np.hypot(*(b - a).T) / cell)).astype(np.intp)
+        if parts.max() > 1:
+            edge = np.repeat(np.arange(len(a)), parts)
+            k = np.arange(len(edge)) - np.repeat(np.cumsum(parts) - parts, parts)
+            span = b[edge] - a[edge]
+            head = a[edge] + (k / parts[edge])[:, None] * span
+            tail = np.where(
+                (k + 1 == parts[edge])[:, None],
+                b[edge],
+                a[edge] + ((k + 1) / parts[edge])[:, None] * span,
+            )
+            a, b = head, tail
         emin = np.minimum(a, b)
         emax = np.maximum(a, b)
         ix0 = np.clip(((emin[:, 0] - x0) // cell).astype(np.intp), 0, nx - 1)
