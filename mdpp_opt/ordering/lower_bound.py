@@ -24,8 +24,13 @@ _MOMENTUM = 0.3
 
 
 def routing_bound_time(k: int) -> float:
-    """Seconds the routing solver spends on its bound: enough for a few hundred iterations."""
-    return float(min(20.0, 0.2 + k * k / 100_000))
+    """Seconds the routing solver spends on its bound, at most 20.
+
+    About 400 subgradient iterations, after which the bound has settled on random points (one
+    iteration, a dense Prim over ``k`` nodes, measured at 1.1 ms for ``k = 100``, 21 ms for
+    1,000 and 0.21 s for 5,000).
+    """
+    return float(min(20.0, 0.05 + 400 * k * 2.2e-5))
 
 
 def one_tree(
@@ -56,40 +61,56 @@ def one_tree(
         the optimum) and each node's degree in the 1-tree.
     """
     n = cost.shape[0]
-    degree = np.zeros(n, dtype=np.int64)
-    others = np.flatnonzero(np.arange(n) != special)
-    # Prim's algorithm over the dense graph on all nodes but ``special``: O(n^2) with one numpy
-    # pass per added node. scipy's minimum_spanning_tree would drop zero-weight edges (duplicate
-    # points) and first copy the dense matrix into a sparse one.
-    sub_pi = pi[others]
-    key = cost[others[0], others] + sub_pi + sub_pi[0]
-    parent = np.zeros(len(others), dtype=np.intp)
-    in_tree = np.zeros(len(others), dtype=bool)
-    in_tree[0] = True
+    last = n - 1
+    if special != last:
+        # Move ``special`` to the end once, so that every row Prim reads is a contiguous slice.
+        order = np.concatenate([np.flatnonzero(np.arange(n) != special), [special]])
+        where = np.empty(n, dtype=np.intp)
+        where[order] = np.arange(n)
+        weight, moved = one_tree(
+            cost[np.ix_(order, order)],
+            last,
+            None if forced is None else int(where[forced]),
+            pi[order],
+        )
+        return weight, moved[where]
+    # Prim's algorithm over the dense graph on nodes 0 .. n-2: O(n^2) with a few numpy passes per
+    # added node. scipy's minimum_spanning_tree would drop zero-weight edges (duplicate points)
+    # and first copy the dense matrix into a sparse one.
+    m = last
+    tree = cost[:m, :m]
+    tree_pi = pi[:m]
+    # pi of the nodes not yet in the tree, +inf for those in it: adding it to a row both prices
+    # the edges and keeps tree nodes from being updated, without a separate mask.
+    outside = tree_pi.copy()
+    key = tree[0] + tree_pi + tree_pi[0]
     key[0] = np.inf
+    outside[0] = np.inf
+    parent = np.zeros(m, dtype=np.intp)
     weight = 0.0
-    for _ in range(len(others) - 1):
-        j = int(np.argmin(key))
+    for _ in range(m - 1):
+        j = int(key.argmin())
         weight += float(key[j])
-        degree[others[j]] += 1
-        degree[others[parent[j]]] += 1
-        in_tree[j] = True
         key[j] = np.inf
-        row = cost[others[j], others] + sub_pi + sub_pi[j]
-        better = (row < key) & ~in_tree
-        key[better] = row[better]
-        parent[better] = j
-    at_special = cost[special, others] + sub_pi + pi[special]
+        outside[j] = np.inf
+        row = tree[j] + outside
+        row += tree_pi[j]
+        better = row < key
+        np.copyto(key, row, where=better)
+        np.copyto(parent, j, where=better)
+    degree = np.zeros(n, dtype=np.int64)
+    degree[1:m] = 1  # each node but the root has its edge to its parent ...
+    degree[:m] += np.bincount(parent[1:m], minlength=m)  # ... and one per child
+    at_special = cost[last, :m] + tree_pi + pi[last]
     if forced is None:
         pair = np.argpartition(at_special, 1)[:2]
     else:
-        position = int(np.searchsorted(others, forced))
-        at_special[position] = np.inf
+        at_special[forced] = np.inf
         pair = np.array([int(np.argmin(at_special))])
         weight += pi[special] + pi[forced]  # the closing arc itself costs 0
         degree[forced] += 1
     weight += float(at_special[pair].sum())
-    degree[others[pair]] += 1
+    degree[pair] += 1
     degree[special] = 2
     return weight - 2.0 * float(pi.sum()), degree
 
@@ -172,13 +193,20 @@ def lower_bound(
     if upper is None:
         upper = _nearest_neighbour_length(symmetric, start, end)
     deadline = math.inf if time_limit is None else time.monotonic() + time_limit
+    # Put ``start`` last once, so that one_tree works on contiguous rows (no copy per iteration).
+    order = np.concatenate([np.flatnonzero(np.arange(k) != start), [start]])
+    where = np.empty(k, dtype=np.intp)
+    where[order] = np.arange(k)
+    symmetric = symmetric[np.ix_(order, order)]
+    special = k - 1
+    forced = None if forced is None else int(where[forced])
     pi = np.zeros(k)
     previous = np.zeros(k)
     best = -math.inf
     multiplier = 2.0
     stale = 0
     for _ in range(max_iterations):
-        weight, degree = one_tree(symmetric, start, forced, pi)
+        weight, degree = one_tree(symmetric, special, forced, pi)
         gradient = (degree - 2).astype(np.float64)
         if best == -math.inf or weight > best + 1e-12 * max(1.0, abs(best)):
             best, stale = weight, 0
@@ -199,5 +227,7 @@ def lower_bound(
         previous = gradient
     best = max(best, 0.0)
     if integral:
-        best = float(math.ceil(best - 1e-9 * max(1.0, best)))
-    return best
+        return float(math.ceil(best - 1e-9 * max(1.0, best)))
+    # The 1-tree weight is a float sum; give back its last bits so that a bound that equals the
+    # optimum in exact arithmetic never exceeds the route's own float sum.
+    return best - 1e-12 * max(1.0, best)

@@ -36,6 +36,12 @@ LNS_MIN_NODES = 100
 """From this many nodes on (symmetric costs), the route is improved region by region
 (:mod:`mdpp_opt.ordering.routing_lns`) instead of by guided local search on the whole route."""
 
+WHOLE_ROUTE_MAX_NODES = 600
+"""Below this many nodes the region search starts from a guided local search on the whole route
+(which gets :data:`WHOLE_ROUTE_SHARE` of the search time) rather than from the first route."""
+
+WHOLE_ROUTE_SHARE = 0.5
+
 # How often the waiting thread looks at the stop request while the search runs in the worker.
 _POLL_SECONDS = 0.05
 # Solutions of guided local search per region when the search must be repeatable.
@@ -182,7 +188,13 @@ def routing(
     remaining = max(0.05, limit - reserved - (time.monotonic() - began))
     params.time_limit.FromMilliseconds(int(remaining * 1000))
     search_deadline = time.monotonic() + remaining
-    if regions:
+    if regions and k < WHOLE_ROUTE_MAX_NODES:
+        # Mid-sized routes: guided local search on the whole route is still quick per move, so
+        # it gets the first part of the time and the region search refines its result.
+        params.time_limit.FromMilliseconds(int(remaining * WHOLE_ROUTE_SHARE * 1000))
+        if solution_limit is not None:
+            params.solution_limit = int(solution_limit)
+    elif regions:
         params.solution_limit = 1  # only the first route; the regions do the rest
     elif solution_limit is not None:
         params.solution_limit = int(solution_limit)

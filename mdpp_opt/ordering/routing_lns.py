@@ -24,6 +24,8 @@ from ortools.constraint_solver import pywrapcp, routing_enums_pb2
 REGION_SIZE = 80
 """Nodes freed per step (measured best of 30-200 on 1,000 random points, see models/routing.md)."""
 
+VARY_SIZE = False
+
 SUB_TIME = 0.03
 """Seconds of guided local search per region."""
 
@@ -205,6 +207,10 @@ def improve_by_regions(
     if size < 3:
         return route
     near = np.argpartition(matrix, size, axis=1)[:, :size]
+    # argpartition leaves the nearest ``size`` unordered; order them so prefixes are nearest.
+    near = np.take_along_axis(
+        near, np.argsort(np.take_along_axis(matrix, near, axis=1), axis=1), axis=1
+    )
     position = np.empty(k, dtype=np.intp)
     position[route] = np.arange(k)
     current = float(matrix[route[:-1], route[1:]].sum())
@@ -218,7 +224,10 @@ def improve_by_regions(
         step += 1
         if step % k == 0:
             centres = rng.permutation(k)
-        free = np.unique(position[near[centre]])
+        # Region sizes vary (a third to all of ``size``): a search stuck for one size often
+        # moves on at another.
+        count = int(rng.integers(max(3, size // 3), size + 1)) if VARY_SIZE else size
+        free = np.unique(position[near[centre, :count]])
         free = free[(free > 0) & (free < k - 1)]  # the route's own ends never move
         if len(free) < 2:
             continue
