@@ -146,3 +146,21 @@ def test_held_karp_beyond_enumeration() -> None:
     assert_valid(cost, start, end, result.sequence)
     routed = get_solver("routing")(cost, start, end, time_limit=0.5, bound=False)
     assert result.length <= routed.length + 1e-9
+
+
+@pytest.mark.parametrize(("tasks", "chosen"), [(5, "enumerate"), (12, "held-karp"), (19, "cp-sat")])
+def test_auto_picks_by_size_and_is_optimal(tasks: int, chosen: str) -> None:
+    cost, start, end = problem(tasks, tasks + 2, closed=False)
+    result = get_solver("auto")(cost, start, end, time_limit=30)
+    assert result.solver == chosen
+    assert result.status == OPTIMAL
+    reference = get_solver("held-karp")(cost, start, end)
+    assert result.length == pytest.approx(reference.length, rel=1e-9)
+
+
+def test_auto_uses_routing_for_long_lists() -> None:
+    cost, start, end = problem(9, 230, closed=True)
+    result = get_solver("auto")(cost, start, end, time_limit=2)
+    assert result.solver == "routing"
+    assert_valid(cost, start, end, result.sequence)
+    assert result.lower_bound is not None and result.lower_bound <= result.length

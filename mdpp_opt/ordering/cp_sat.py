@@ -120,7 +120,7 @@ def cp_sat(
     ``sum c_ij x_ij`` in integer units, and ``objective >= HK`` from the 1-tree bound.
     See ``models/cp_sat.md``.
     """
-    from mdpp_opt.ordering.lower_bound import lower_bound
+    from mdpp_opt.ordering.lower_bound import lower_bound, routing_bound_time
     from mdpp_opt.ordering.routing import routing
 
     matrix = check_problem(cost, start, end)
@@ -153,7 +153,7 @@ def cp_sat(
             matrix, start, end, time_limit=hint_seconds, bound=False, incumbent=incumbent
         ).sequence
     upper = sequence_length(matrix, hint)
-    bound_seconds = min(0.1 * limit, 0.2 + k * k / 50_000) if bound_time is None else bound_time
+    bound_seconds = min(0.15 * limit, routing_bound_time(k)) if bound_time is None else bound_time
     held_karp_bound = lower_bound(
         matrix,
         start,
