@@ -234,11 +234,9 @@ def test_unwritable_output_is_one_line(tmp_path: Path) -> None:
 
 
 SUBPROCESS_SAMPLE = [  # each real process spends ~1.5 s importing OR-Tools: a sample only
-    "not_utf8.json",
     "geojson_without_start.geojson",
     "tsplib_truncated.tsp",
     "unreachable_task_pocket.json",
-    "enumerate_eleven_tasks.json",
 ]
 
 

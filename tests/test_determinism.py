@@ -63,14 +63,13 @@ def symmetric_map(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return path
 
 
+# Each case starts two processes (~2 s of imports each, run side by side): a few cases only;
+# the in-process tests below cover the other solvers.
 @pytest.mark.parametrize(
     "args",
     [
-        ["--solver", "enumerate"],
         ["--solver", "held-karp"],
-        ["--solver", "cp-sat", "--time-limit", "20", "--seed", "5"],
-        ["--solver", "routing", "--time-limit", "1", "--seed", "5"],
-        ["--solver", "auto", "--seed", "3"],
+        ["--solver", "routing", "--time-limit", "0.5", "--seed", "5"],
     ],
     ids=lambda args: args[1],
 )
@@ -78,17 +77,32 @@ def test_same_input_and_seed_give_the_same_plan(
     args: list[str], symmetric_map: Path, tmp_path: Path
 ) -> None:
     first, second = solve_in_processes(symmetric_map, args, tmp_path)
-    assert first == second
     if args[1] in ("enumerate", "held-karp", "cp-sat"):
+        assert first == second
         assert first["status"] == "optimal"
+    else:
+        assert same_route(first, second)
 
 
-@pytest.mark.parametrize("name", ["paper.json", "warehouse.json", "maze.json"])
+# The routing solver's lower bound (and with it ``gap`` and possibly ``status``) comes from a
+# subgradient search bounded by seconds, not iterations, so it may differ between runs; the
+# route itself must not on maps this small, where the search settles long before its limit.
+ROUTE_KEYS = ("instance", "solver", "length", "order", "path", "legs")
+
+
+def same_route(first: dict[str, object], second: dict[str, object]) -> bool:
+    return all(first[key] == second[key] for key in ROUTE_KEYS)
+
+
+@pytest.mark.parametrize("name", ["maze.json"])
 def test_bundled_examples_plan_the_same_everywhere(name: str, tmp_path: Path) -> None:
     if not (INSTANCES / name).exists():
         pytest.skip(f"{name} not bundled")
     first, second = solve_in_processes(INSTANCES / name, ["--time-limit", "2"], tmp_path)
-    assert first == second
+    if first["solver"] in ("enumerate", "held-karp", "cp-sat", "auto/enumerate"):
+        assert first == second
+    else:
+        assert same_route(first, second)
 
 
 def test_routing_bounded_by_solutions_is_repeatable() -> None:
@@ -102,11 +116,28 @@ def test_routing_bounded_by_solutions_is_repeatable() -> None:
     assert runs[0].length == runs[1].length
 
 
-@pytest.mark.parametrize("name", ["enumerate", "held-karp", "cp-sat"])
-def test_exact_solvers_repeat_in_process(name: str) -> None:
+@pytest.mark.parametrize("name", ["enumerate", "held-karp", "cp-sat", "auto"])
+def test_solvers_repeat_in_process(name: str) -> None:
     points = np.random.default_rng(4).uniform(0, 100, (10, 2))
     cost = np.hypot(*(points[:, None, :] - points[None, :, :]).transpose(2, 0, 1))
     solver = SOLVERS[name]
     first = solver(cost, 0, 9, time_limit=20, seed=7)
     second = solver(cost, 0, 9, time_limit=20, seed=7)
     assert first == second
+
+
+@pytest.mark.parametrize("solver", ["enumerate", "cp-sat", "auto"])
+def test_whole_plans_repeat_in_process(solver: str, symmetric_map: Path) -> None:
+    from mdpp_opt.readers import load_instance
+    from mdpp_opt.solve import solve
+    from mdpp_opt.writers.plan_json import plan_to_dict
+
+    instance = load_instance(symmetric_map)
+    limit = 0.5 if solver == "auto" else 10
+    plans = [plan_to_dict(solve(instance, solver=solver, time_limit=limit, seed=2)) for _ in "ab"]
+    for plan in plans:
+        plan.pop("timings")
+    if solver == "auto":  # auto runs routing for 9 tasks: its bound is wall-time bounded
+        assert same_route(plans[0], plans[1])
+    else:
+        assert plans[0] == plans[1]

@@ -35,10 +35,10 @@ def random_cost(k: int, seed: int = 0) -> np.ndarray:
 
 # solver -> (nodes, time limit): sizes that would run well past the limit without it
 BUSY = {
-    "routing": (400, 1.0),
-    "auto": (400, 1.0),
-    "cp-sat": (150, 1.0),
-    "held-karp": (23, 1.0),
+    "routing": (400, 0.5),
+    "auto": (400, 0.5),
+    "cp-sat": (150, 0.5),
+    "held-karp": (23, 0.5),
     "enumerate": (12, 0.2),
 }
 
