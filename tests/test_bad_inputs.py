@@ -9,6 +9,7 @@ empty afterwards (no plan, no temporary file); a sample also runs as a real subp
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import subprocess
@@ -16,6 +17,8 @@ import sys
 from pathlib import Path
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from mdpp_opt.cli import main
 
@@ -269,3 +272,122 @@ def test_bad_argument_in_a_real_process(tmp_path: Path) -> None:
     assert done.returncode == 2
     assert done.stderr.count("\n") == 1 and "--time-limit" in done.stderr
     assert os.listdir(tmp_path) == []
+
+
+# --- fuzzing: whatever the document holds, the readers raise InstanceError or succeed ---------
+
+JSON_VALUES = st.recursive(
+    st.none()
+    | st.booleans()
+    | st.integers(-(10**20), 10**20)
+    | st.floats(allow_nan=True, allow_infinity=True)
+    | st.text(max_size=5),
+    lambda children: (
+        st.lists(children, max_size=5)
+        | st.dictionaries(st.sampled_from(["xy", "id", "x", "type"]), children, max_size=3)
+    ),
+    max_leaves=12,
+)
+POINTS = st.lists(st.floats(-30, 30, allow_nan=False), min_size=2, max_size=2)
+FIELDS = ["name", "boundary", "obstacles", "robot_radius", "start", "end", "tasks"]
+
+
+@st.composite
+def mangled_instances(draw: st.DrawFn) -> dict[str, object]:
+    """A plausible instance with one to three fields replaced by arbitrary JSON values."""
+    data: dict[str, object] = {
+        "boundary": [[0, 0], [20, 0], [20, 20], [0, 20]],
+        "obstacles": [[[4, 4], [8, 4], [8, 8], [4, 8]]],
+        "start": draw(POINTS),
+        "tasks": draw(st.lists(POINTS | st.fixed_dictionaries({"xy": POINTS}), max_size=4)),
+    }
+    for field in draw(st.lists(st.sampled_from(FIELDS), min_size=1, max_size=3, unique=True)):
+        if draw(st.booleans()):
+            data[field] = draw(JSON_VALUES)
+        else:
+            data.pop(field, None)
+    return data
+
+
+@settings(max_examples=150, deadline=None)
+@given(data=mangled_instances())
+def test_mangled_json_instances_raise_only_instance_errors(data: dict[str, object]) -> None:
+    from mdpp_opt.distances import distance_matrix
+    from mdpp_opt.errors import InstanceError
+    from mdpp_opt.readers.json_instance import instance_from_mapping
+
+    text = json.dumps(data)  # NaN and infinities become the JSON literals Python accepts
+    try:
+        instance = instance_from_mapping(json.loads(text))
+        distance_matrix(instance)
+    except InstanceError as exc:
+        assert "\n" not in str(exc)
+
+
+TSPLIB_LINES = [
+    "NAME : x",
+    "TYPE : TSP",
+    "DIMENSION : 3",
+    "DIMENSION : x",
+    "EDGE_WEIGHT_TYPE : EUC_2D",
+    "EDGE_WEIGHT_TYPE : GEO",
+    "NODE_COORD_SECTION",
+    "FIXED_EDGES_SECTION",
+    "-1",
+    "EOF",
+    "1 0 0",
+    "2 3 4",
+    "3 1e400 2",
+    "3 -5 2.5",
+    "1 2",
+    "4 1 1",
+    "COMMENT : a : b",
+    "",
+]
+
+
+@settings(max_examples=100, deadline=None)
+@given(lines=st.lists(st.sampled_from(TSPLIB_LINES), max_size=14))
+def test_random_tsplib_text_raises_only_instance_errors(lines: list[str]) -> None:
+    from mdpp_opt.errors import InstanceError
+    from mdpp_opt.readers.tsplib import read_tsplib
+
+    try:
+        read_tsplib("\n".join(lines), "fuzz")
+    except InstanceError as exc:
+        assert "\n" not in str(exc)
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    features=st.lists(
+        st.fixed_dictionaries(
+            {
+                "type": st.sampled_from(["Feature", "Feature", "Thing"]),
+                "geometry": st.one_of(
+                    JSON_VALUES,
+                    st.fixed_dictionaries(
+                        {"type": st.sampled_from(["Point", "Polygon"]), "coordinates": JSON_VALUES}
+                    ),
+                    st.fixed_dictionaries({"type": st.just("Point"), "coordinates": POINTS}),
+                ),
+                "properties": st.one_of(
+                    JSON_VALUES,
+                    st.fixed_dictionaries(
+                        {"role": st.sampled_from(["start", "end", "task", "obstacle", "x"])}
+                    ),
+                ),
+            }
+        ),
+        max_size=5,
+    )
+)
+def test_random_geojson_raises_only_instance_errors(features: list[object]) -> None:
+    from mdpp_opt.errors import InstanceError
+    from mdpp_opt.readers.geojson_instance import read_geojson_instance
+
+    text = json.dumps({"type": "FeatureCollection", "features": features})
+    try:
+        read_geojson_instance(text, "fuzz")
+    except InstanceError as exc:
+        assert "\n" not in str(exc)
