@@ -35,7 +35,7 @@ improves on the hint within minutes, so routing gets all the time."""
 PROOF_DEFAULT_TIME = 30.0
 """Seconds ``auto`` allows for routing plus proof when the caller gives no limit."""
 
-ROUTING_SHARE = 0.25
+ROUTING_SHARE = 0.1
 """Part of the time limit the routing run gets before CP-SAT starts from its route."""
 
 
@@ -65,7 +65,7 @@ def auto(
     ``t`` tasks, ``k`` nodes:
 
     - ``t <= 6``: ``enumerate``; ``t <= 17``: ``held-karp`` (both exact, well under a second);
-    - ``k <= 200``: ``routing`` for a quarter of the time, then ``cp-sat`` hinted with that
+    - ``k <= 200``: ``routing`` for a tenth of the time, then ``cp-sat`` hinted with that
       route for the rest: ``"optimal"`` when CP-SAT proves it, else the better route with the
       better bound;
     - larger: ``routing`` (with its Held-Karp lower bound).
