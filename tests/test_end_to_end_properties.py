@@ -29,6 +29,7 @@ from hypothesis import strategies as st
 
 from mdpp_opt.cli import main
 from mdpp_opt.errors import InstanceError
+from mdpp_opt.readers.geojson_instance import read_geojson_instance
 from mdpp_opt.readers.json_instance import instance_from_mapping
 from mdpp_opt.solve import solve
 from mdpp_opt.writers.plan_json import plan_to_dict
@@ -220,6 +221,17 @@ def test_plan_files_written_by_the_cli_are_valid(data: dict[str, Any], tmp_path:
     assert code == 0
     assert sorted(p.name for p in folder.iterdir()) == ["map.json", "plan.json"]
     assert_valid_plan(data, json.loads((folder / "plan.json").read_text()))
+
+    # The GeoJSON plan is strict JSON and reads back as the same instance.
+    assert main(["solve", str(folder / "map.json"), "-o", str(folder / "plan.geojson"), "-q"]) == 0
+    text = (folder / "plan.geojson").read_text()
+    json.loads(text, parse_constant=lambda name: pytest.fail(f"{name} in plan GeoJSON"))
+    back = read_geojson_instance(text, "back")
+    original = instance_from_mapping(data)
+    assert back.terminals == original.terminals
+    assert back.robot_radius == original.robot_radius
+    assert back.boundary == original.boundary
+    assert len(back.obstacles) == len(original.obstacles)
 
 
 @pytest.mark.parametrize("solver", ["routing", "cp-sat"])
