@@ -194,6 +194,13 @@ def _check_output(path: str | None, formats: tuple[str, ...], what: str) -> None
         raise UsageError(f"{what} {path!r} is a directory")
 
 
+def _same_file(a: str, b: str) -> bool:
+    try:
+        return Path(a).resolve() == Path(b).resolve()
+    except (OSError, ValueError, RuntimeError):
+        return False
+
+
 def run_solve(args: argparse.Namespace) -> int:
     from mdpp_opt.ordering.base import Incumbent
     from mdpp_opt.readers import load_instance
@@ -201,6 +208,9 @@ def run_solve(args: argparse.Namespace) -> int:
 
     _check_output(args.output, PLAN_FORMATS, "plan file")
     _check_output(args.plot, FIGURE_FORMATS, "figure file")
+    if args.output and _same_file(args.output, args.instance):
+        # A .geojson instance and a .geojson plan: writing would destroy the input.
+        raise UsageError(f"plan file {args.output!r} is the instance file itself")
     instance = load_instance(args.instance)
     incumbent = Incumbent()
     with _stop_on_interrupt(incumbent):

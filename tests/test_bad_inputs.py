@@ -222,6 +222,17 @@ def test_bad_output_path(
     assert not any((tmp_path / "folder.json").iterdir())
 
 
+def test_plan_over_the_instance_is_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    instance = tmp_path / "map.geojson"
+    shutil.copy(INSTANCES / "paper.geojson", instance)
+    before = instance.read_bytes()
+    argv = ["solve", str(instance), "-o", str(tmp_path / "." / "map.geojson")]
+    run_cli(capsys, argv, tmp_path, "is the instance file itself")
+    assert instance.read_bytes() == before
+
+
 def test_unwritable_output_is_one_line(tmp_path: Path) -> None:
     """A write that fails after solving (target turned into a directory) is one line too."""
     from mdpp_opt.errors import OutputError
