@@ -18,6 +18,11 @@ from mdpp_opt.progress import stage
 logger = logging.getLogger(__name__)
 
 
+MAX_TASKS = 10_000
+"""More tasks are refused before any work: F is dense (``8 k^2`` bytes, 0.8 GB at this size) and
+the routing model copies it several times over, so larger lists would exhaust memory."""
+
+
 def solve(
     instance: Instance,
     solver: str = "auto",
@@ -55,6 +60,12 @@ def solve(
     ):
         raise SolverError(f"time limit must be a positive number of seconds, got {time_limit!r}")
     order_solver = get_solver(solver)
+    if len(instance.tasks) > MAX_TASKS:
+        gib = 8 * (len(instance.tasks) + 2) ** 2 / 2**30
+        raise SolverError(
+            f"{len(instance.tasks):,} tasks is more than the {MAX_TASKS:,} mdpp-opt plans: the"
+            f" distance matrix alone would take {gib:.1f} GiB (and the solvers several times that)"
+        )
     started = time.perf_counter()
     timings: dict[str, float] = {}
     stage(

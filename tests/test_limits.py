@@ -100,3 +100,18 @@ def test_solve_refuses_a_bad_time_limit(limit: object) -> None:
     instance = load_instance(INSTANCES / "paper.json")
     with pytest.raises(SolverError, match="time limit"):
         solve(instance, time_limit=limit)  # type: ignore[arg-type]
+
+
+def test_too_many_tasks_are_refused_before_any_geometry(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    rng = np.random.default_rng(0)
+    data = {"start": [0, 0], "tasks": rng.uniform(1, 1000, (10_001, 2)).round(3).tolist()}
+    (tmp_path / "huge.json").write_text(json.dumps(data))
+    started = time.monotonic()
+    code = main(["solve", str(tmp_path / "huge.json"), "-o", str(tmp_path / "plan.json")])
+    err = capsys.readouterr().err.splitlines()
+    assert code == 2
+    assert len(err) == 1 and "10,001 tasks is more than the 10,000" in err[0]
+    assert time.monotonic() - started < 20
+    assert not (tmp_path / "plan.json").exists()
