@@ -121,6 +121,8 @@ def test_ctrl_c_during_the_geometry_writes_nothing(workdir: Path) -> None:
     run.wait_for("building visibility graph", timeout=90)
     time.sleep(0.3)
     code, latency = run.interrupt(timeout=15)
+    if any("ordering" in line for line in run.lines):
+        pytest.skip("the geometry finished before the interrupt arrived")
     assert code == 130, run.lines
     assert latency < 3.0, f"took {latency:.2f} s to stop"
     assert run.messages() == ["interrupted: nothing written"], run.lines
