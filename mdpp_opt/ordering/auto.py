@@ -36,7 +36,16 @@ PROOF_DEFAULT_TIME = 30.0
 """Seconds ``auto`` allows for routing plus proof when the caller gives no limit."""
 
 ROUTING_SHARE = 0.1
-"""Part of the time limit the routing run gets before CP-SAT starts from its route."""
+"""Part of the time limit the routing run gets before CP-SAT starts from its route, up to
+:data:`PROOF_LIKELY_NODES` nodes, where CP-SAT usually proves optimality within 10 s and needs the
+time for it."""
+
+PROOF_LIKELY_NODES = 80
+
+ROUTING_SHARE_LARGE = 0.5
+"""The routing share above :data:`PROOF_LIKELY_NODES`: there CP-SAT's own improvements are slower
+than routing's (random 80 nodes, 10 s: CP-SAT from a 1 s hint 7,215, routing alone 7,095), so
+routing gets half and CP-SAT the rest, for its bound and any improvement."""
 
 
 def auto(
@@ -65,9 +74,9 @@ def auto(
     ``t`` tasks, ``k`` nodes:
 
     - ``t <= 6``: ``enumerate``; ``t <= 17``: ``held-karp`` (both exact, well under a second);
-    - ``k <= 200``: ``routing`` for a tenth of the time, then ``cp-sat`` hinted with that
-      route for the rest: ``"optimal"`` when CP-SAT proves it, else the better route with the
-      better bound;
+    - ``k <= 200``: ``routing`` for a tenth of the time (half above 80 nodes), then ``cp-sat``
+      hinted with that route for the rest: ``"optimal"`` when CP-SAT proves it, else the better
+      route with the better bound;
     - larger: ``routing`` (with its Held-Karp lower bound).
     """
     matrix = check_problem(cost, start, end)
@@ -96,7 +105,7 @@ def auto(
         matrix,
         start,
         end,
-        time_limit=ROUTING_SHARE * limit,
+        time_limit=(ROUTING_SHARE if k <= PROOF_LIKELY_NODES else ROUTING_SHARE_LARGE) * limit,
         seed=seed,
         incumbent=incumbent,
         bound=False,
