@@ -132,6 +132,22 @@ def build_parser() -> argparse.ArgumentParser:
     _instance_argument(validate)
     _verbosity_arguments(validate)
     validate.set_defaults(run=run_validate)
+
+    compare = commands.add_parser(
+        "compare",
+        help="run every applicable ordering solver side by side",
+        description=(
+            "Every applicable ordering solver on the instance: length, status, lower bound, gap "
+            "and time. Exit code 1 if the results contradict each other (two proven optima "
+            "differ, or a route is shorter than a proven bound)."
+        ),
+        epilog="example: mdpp compare instances/paper.json --time-limit 5",
+    )
+    _instance_argument(compare)
+    _time_limit_argument(compare)
+    compare.add_argument("--seed", type=int, default=0, help="seed for randomised searches")
+    _verbosity_arguments(compare)
+    compare.set_defaults(run=run_compare)
     _add_plot_command(commands)
     _add_generate_command(commands)
     return parser
@@ -378,6 +394,40 @@ def run_validate(args: argparse.Namespace) -> int:
             f"every task reachable ({matrix.edges} visibility edges)"
         )
     return EXIT_OK
+
+
+EXIT_DISAGREE = 1
+
+
+def run_compare(args: argparse.Namespace) -> int:
+    from mdpp_opt.compare import SKIPPED, compare, disagreements
+    from mdpp_opt.distances import distance_matrix
+    from mdpp_opt.ordering.metric import metric_cost
+    from mdpp_opt.readers import load_instance
+
+    instance = load_instance(args.instance)
+    _stage("building visibility graph and distances...")
+    matrix = distance_matrix(instance)
+    cost = metric_cost(matrix.distances, instance.metric)
+    _stage("running every ordering solver...")
+    rows = compare(cost, 0, matrix.size - 1, args.time_limit, seed=args.seed)
+    problems = disagreements(rows)
+    if not args.quiet or problems:
+        print(f"{instance.name}: {len(instance.tasks)} tasks")
+        print(f"{'solver':10} {'status':9} {'length':>14} {'lower bound':>14} {'gap':>8} {'s':>7}")
+        for row in rows:
+            if row.status == SKIPPED:
+                print(f"{row.solver:10} {row.status:9} {row.note}")
+                continue
+            bound = "" if row.lower_bound is None else f"{row.lower_bound:14.6g}"
+            gap = "" if row.gap is None else f"{100 * row.gap:7.3f}%"
+            print(
+                f"{row.solver:10} {row.status:9} {row.length:14.6g} {bound:>14} {gap:>8} "
+                f"{row.seconds:7.2f}"
+            )
+    for problem in problems:
+        print(f"error: {problem}", file=sys.stderr)
+    return EXIT_DISAGREE if problems else EXIT_OK
 
 
 def _stage(message: str) -> None:

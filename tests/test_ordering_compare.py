@@ -50,3 +50,31 @@ def test_disagreements(rows: list[CompareRow], expected: int) -> None:
     found = disagreements(rows)
     assert len(found) >= expected if expected else not found
     assert exact_solvers_disagree(rows) == bool(expected)
+
+
+def test_cli_compare_prints_every_solver(capsys: pytest.CaptureFixture[str]) -> None:
+    from pathlib import Path
+
+    from mdpp_opt.cli import main
+
+    instance = Path(__file__).resolve().parents[1] / "instances" / "paper.json"
+    assert main(["compare", str(instance), "--time-limit", "0.5"]) == 0
+    out = capsys.readouterr().out
+    for name in ("enumerate", "held-karp", "cp-sat", "routing"):
+        assert name in out
+    assert "optimal" in out
+
+
+def test_cli_compare_exit_code_on_disagreement(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from pathlib import Path
+
+    import mdpp_opt.compare as compare_module
+    from mdpp_opt.cli import main
+
+    rows = [row("enumerate", 10.0), row("held-karp", 11.0)]
+    monkeypatch.setattr(compare_module, "compare", lambda *args, **kwargs: rows)
+    instance = Path(__file__).resolve().parents[1] / "instances" / "paper.json"
+    assert main(["compare", str(instance)]) == 1
+    assert "both claim optimal but differ" in capsys.readouterr().err
