@@ -1,9 +1,11 @@
 """OR-Tools routing model: one vehicle from ``start`` to ``end`` visiting every task once.
 
 The engine for long task lists (hundreds to thousands of tasks). It finds a good first route,
-then improves it by guided local search until the time or solution limit; it proves nothing by
-itself, so its result is ``"feasible"`` with a Held-Karp ``lower_bound`` that certifies the gap
-(``"optimal"`` only when that bound meets the length).
+then improves it by guided local search on the whole route (short routes) or region by region
+(:mod:`mdpp_opt.ordering.routing_lns`, long routes) until the time or solution limit; it proves
+nothing by itself, so its result is ``"feasible"`` with a Held-Karp ``lower_bound`` that
+certifies the gap (``"optimal"`` only when that bound meets the length). See
+``models/routing.md``.
 """
 
 from __future__ import annotations
