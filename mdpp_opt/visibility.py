@@ -35,7 +35,7 @@ from mdpp_opt.freespace import FreeSpace
 TANGENT_TOLERANCE = 1e-9
 """Sine of the angle below which a ring neighbour counts as lying on the segment's line."""
 
-BLOCK_PAIRS = 1_000_000
+BLOCK_PAIRS = 500_000
 """Node pairs generated and filtered at once (bounds the working memory)."""
 
 OCCLUDERS_PER_NODE = 32
@@ -46,6 +46,9 @@ NEAREST_VERTICES = 160
 
 WALL_CELLS_PER_EDGE = 2.0
 """Grid cells per free-space edge in the exact segment test (few edges per cell)."""
+
+OCCLUDER_BLOCK = 20_000
+"""(node, obstacle) pairs whose arcs are computed at once (bounds the working memory)."""
 
 ANGLE_MARGIN = 1e-8
 """Radians by which a direction must lie inside an occluder's arc to count as blocked by it."""
@@ -279,50 +282,27 @@ class _Occluders:
         table = _nearest_rings(nodes, vertices, ring_of, OCCLUDERS_PER_NODE)
         owner, rank = np.nonzero(table >= 0)
         ring = table[owner, rank]
-        # One row per (pair, ring vertex): the pairs' rings laid out end to end.
-        count = sizes[ring]
-        pair_start = np.cumsum(count) - count
-        pair_of = np.repeat(np.arange(len(ring)), count)
-        vertex = starts[ring][pair_of] + np.arange(count.sum()) - pair_start[pair_of]
-        origin = nodes[owner][pair_of]
-        a = vertices[vertex] - origin
-        b = vertices[following[vertex]] - origin
-        # Signed angle swept along each edge (each edge is seen under less than half a turn
-        # from a point off it); cumulative sums unwrap the angle along the ring.
-        step = np.arctan2(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0], np.sum(a * b, axis=1))
-        unwrapped = np.cumsum(step)
-        unwrapped -= np.repeat(unwrapped[pair_start] - step[pair_start], count) + step
-        low = np.minimum.reduceat(unwrapped, pair_start)
-        high = np.maximum.reduceat(unwrapped, pair_start)
-        winding = np.add.reduceat(step, pair_start)
-        reach2 = np.maximum.reduceat(np.sum(a * a, axis=1), pair_start)
-        edge = b - a
-        along = np.clip(
-            -np.sum(a * edge, axis=1) / np.maximum(np.sum(edge * edge, axis=1), 1e-300), 0, 1
-        )
-        gap = np.minimum.reduceat(np.hypot(*(a + along[:, None] * edge).T), pair_start)
-        first_angle = np.arctan2(a[pair_start, 1], a[pair_start, 0])
-        # The margin covers rounding of the directions too: vertices at distance ``gap`` are
-        # known to about the tolerance, that is to ``tolerance / gap`` radians.
-        margin = np.maximum(ANGLE_MARGIN, 4 * free.tolerance / np.maximum(gap, free.tolerance))
-        lo_angle = first_angle + low + margin
-        hi_angle = first_angle + high - margin
-        # Unusable: the node is enclosed by the ring (winding a full turn), touches it (its own
-        # obstacle, or a terminal on an edge: the arc argument needs the node strictly outside),
-        # or the arc is empty after the margin.
-        usable = (np.abs(winding) < np.pi) & (gap > 8 * free.tolerance) & (hi_angle > lo_angle)
+        pieces = [
+            _arcs(nodes[owner[s]], ring[s], vertices, following, starts, sizes, free.tolerance)
+            for s in (
+                slice(first, first + OCCLUDER_BLOCK)
+                for first in range(0, len(ring), OCCLUDER_BLOCK)
+            )
+        ]
+        lo = np.concatenate([p[0] for p in pieces])
+        hi = np.concatenate([p[1] for p in pieces])
+        reach2 = np.concatenate([p[2] for p in pieces])
+        usable = np.concatenate([p[3] for p in pieces])
         table[owner, rank] = np.where(usable, np.arange(len(ring)), -1)
         # Keep each row's usable occluders first, so a row's list ends at its first -1.
         order = np.argsort(table < 0, axis=1, kind="stable")
         table = np.take_along_axis(table, order, axis=1)
-        # A small pad keeps a segment ending on (or within the tolerance of) the farthest
-        # vertex out of the test.
         return cls(
             table,
-            np.column_stack([np.cos(lo_angle), np.sin(lo_angle)]),
-            np.column_stack([np.cos(hi_angle), np.sin(hi_angle)]),
-            hi_angle - lo_angle >= np.pi,
-            (np.sqrt(reach2) * (1 + 1e-7) + 4 * free.tolerance) ** 2,
+            np.column_stack([np.cos(lo), np.sin(lo)]),
+            np.column_stack([np.cos(hi), np.sin(hi)]),
+            hi - lo >= np.pi,
+            reach2,
         )
 
     def blocked(self, nodes: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
@@ -351,6 +331,56 @@ class _Occluders:
                 miss = ~hit
                 alive, s, dx, dy, length2 = (v[miss] for v in (alive, s, dx, dy, length2))
         return blocked
+
+
+def _arcs(
+    origins: np.ndarray,
+    ring: np.ndarray,
+    vertices: np.ndarray,
+    following: np.ndarray,
+    starts: np.ndarray,
+    sizes: np.ndarray,
+    tolerance: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Arc of directions and padded reach of ring ``ring[p]`` seen from ``origins[p]``.
+
+    Returns the arc's bounds ``lo <= hi`` (radians, shrunk by the margin), the squared reach and
+    whether the pair is usable at all.
+    """
+    # One row per (pair, ring vertex): the pairs' rings laid out end to end.
+    count = sizes[ring]
+    pair_start = np.cumsum(count) - count
+    pair_of = np.repeat(np.arange(len(ring)), count)
+    vertex = starts[ring][pair_of] + np.arange(count.sum()) - pair_start[pair_of]
+    ox, oy = origins[pair_of, 0], origins[pair_of, 1]
+    ax, ay = vertices[vertex, 0] - ox, vertices[vertex, 1] - oy
+    bx, by = vertices[following[vertex], 0] - ox, vertices[following[vertex], 1] - oy
+    # Signed angle swept along each edge (each edge is seen under less than half a turn from a
+    # point off it); cumulative sums unwrap the angle along the ring.
+    step = np.arctan2(ax * by - ay * bx, ax * bx + ay * by)
+    unwrapped = np.cumsum(step)
+    unwrapped -= np.repeat(unwrapped[pair_start] - step[pair_start], count) + step
+    low = np.minimum.reduceat(unwrapped, pair_start)
+    high = np.maximum.reduceat(unwrapped, pair_start)
+    winding = np.add.reduceat(step, pair_start)
+    reach2 = np.maximum.reduceat(ax * ax + ay * ay, pair_start)
+    ex, ey = bx - ax, by - ay
+    along = np.clip(-(ax * ex + ay * ey) / np.maximum(ex * ex + ey * ey, 1e-300), 0, 1)
+    gap = np.minimum.reduceat(np.hypot(ax + along * ex, ay + along * ey), pair_start)
+    first_angle = np.arctan2(ay[pair_start], ax[pair_start])
+    # The margin covers rounding of the directions too: vertices at distance ``gap`` are known
+    # to about the tolerance, that is to ``tolerance / gap`` radians.
+    margin = np.maximum(ANGLE_MARGIN, 4 * tolerance / np.maximum(gap, tolerance))
+    lo = first_angle + low + margin
+    hi = first_angle + high - margin
+    # Unusable: the node is enclosed by the ring (winding a full turn), touches it (its own
+    # obstacle, or a terminal on an edge: the arc argument needs the node strictly outside), or
+    # the arc is empty after the margin.
+    usable = (np.abs(winding) < np.pi) & (gap > 8 * tolerance) & (hi > lo)
+    # A small pad keeps a segment ending on (or within the tolerance of) the farthest vertex out
+    # of the test.
+    padded = (np.sqrt(reach2) * (1 + 1e-7) + 4 * tolerance) ** 2
+    return lo, hi, padded, usable
 
 
 def _nearest_rings(
