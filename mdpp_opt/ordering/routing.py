@@ -17,7 +17,7 @@ import time
 import numpy as np
 from ortools.constraint_solver import pywrapcp, routing_enums_pb2
 
-from mdpp_opt.errors import SearchInterrupted, SolverError
+from mdpp_opt.errors import SolverError
 from mdpp_opt.ordering.base import (
     FEASIBLE,
     OPTIMAL,
@@ -229,12 +229,16 @@ def routing(
         # with it the Ctrl-C handler) could starve for seconds. A custom limit is polled by the
         # search continuously; each poll runs a little Python, so the GIL changes hands every
         # few milliseconds, and it ends the search as soon as a stop is asked for. It lets the
-        # first route through, so a stopped search always has one.
+        # first route through (Christofides does not poll limits anyway, and its route beats
+        # the nearest-neighbour fallback below).
         def stop_now() -> bool:
             return found[0] and incumbent.stop_requested
 
         model.AddSearchMonitor(model.solver().CustomLimit(stop_now))
-    solution = _solve_interruptibly(model, params, incumbent, found)
+    if incumbent is not None and incumbent.stop_requested:
+        solution = None  # stopped while the model was built: answer now, without OR-Tools
+    else:
+        solution = _solve_interruptibly(model, params, incumbent, found)
     if solution is None and regions and not (incumbent is not None and incumbent.stop_requested):
         # OR-Tools' Christofides fails (status FAIL) on some closed tours (start = end);
         # path-cheapest-arc always finds a route.
@@ -242,7 +246,10 @@ def routing(
         solution = _solve_interruptibly(model, params, incumbent, found)
     if solution is None:
         if incumbent is not None and incumbent.stop_requested:
-            raise SearchInterrupted("stopped before the first route was found; nothing written")
+            sequence = _nearest_neighbour(matrix, start, end)
+            result = OrderResult(sequence, sequence_length(matrix, sequence), FEASIBLE)
+            incumbent.offer(result)
+            return result
         raise SolverError(f"OR-Tools routing found no route (status {model.status()})")
     sequence = _route(model, manager, solution.Value)
     if regions and not (incumbent is not None and incumbent.stop_requested):
@@ -267,6 +274,19 @@ def routing(
     if incumbent is not None:
         incumbent.offer(result)
     return result
+
+
+def _nearest_neighbour(matrix: np.ndarray, start: int, end: int) -> tuple[int, ...]:
+    """Greedy route: the answer to a stop request that arrives before OR-Tools has one."""
+    unvisited = np.ones(matrix.shape[0], dtype=bool)
+    unvisited[[start, end]] = False
+    sequence, here = [start], start
+    for _ in range(int(unvisited.sum())):
+        here = int(np.argmin(np.where(unvisited, matrix[here], np.inf)))
+        unvisited[here] = False
+        sequence.append(here)
+    sequence.append(end)
+    return tuple(sequence)
 
 
 def _improve_by_regions(
