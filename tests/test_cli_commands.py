@@ -351,7 +351,7 @@ def test_generate_refuses_an_unknown_output_format(tmp_path, capsys):
 # --- help, progress, python -m -------------------------------------------------------------
 
 
-@pytest.mark.parametrize("command", ["solve", "matrix", "plot", "validate", "generate"])
+@pytest.mark.parametrize("command", ["solve", "compare", "matrix", "plot", "validate", "generate"])
 def test_every_command_has_help_with_an_example(capsys, command):
     with pytest.raises(SystemExit) as stopped:
         main([command, "--help"])
