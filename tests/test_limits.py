@@ -115,3 +115,14 @@ def test_too_many_tasks_are_refused_before_any_geometry(
     assert len(err) == 1 and "10,001 tasks is more than the 10,000" in err[0]
     assert time.monotonic() - started < 20
     assert not (tmp_path / "plan.json").exists()
+
+
+def test_routing_with_a_limit_shorter_than_its_first_route_still_answers() -> None:
+    """Christofides on 1,500 nodes outlasts 0.2 s: the greedy route, not "found no route"."""
+    k = 1500
+    cost = random_cost(k, seed=3)
+    started = time.monotonic()
+    result = SOLVERS["routing"](cost, 0, k - 1, time_limit=0.2)
+    assert time.monotonic() - started < 0.2 + 3.0
+    assert result.status == "feasible"
+    assert sorted(result.sequence[1:-1]) == list(range(1, k - 1))

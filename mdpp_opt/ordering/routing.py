@@ -32,6 +32,7 @@ COST_RESOLUTION = 10_000_000
 """The longest arc becomes this many integer units (see :func:`integer_costs`)."""
 
 _FIRST_SOLUTION = routing_enums_pb2.FirstSolutionStrategy
+_TIMEOUT = routing_enums_pb2.RoutingSearchStatus.ROUTING_FAIL_TIMEOUT
 _METAHEURISTIC = routing_enums_pb2.LocalSearchMetaheuristic
 
 LNS_MIN_NODES = 100
@@ -239,18 +240,27 @@ def routing(
         solution = None  # stopped while the model was built: answer now, without OR-Tools
     else:
         solution = _solve_interruptibly(model, params, incumbent, found)
-    if solution is None and regions and not (incumbent is not None and incumbent.stop_requested):
+    if (
+        solution is None
+        and regions
+        and not (incumbent is not None and incumbent.stop_requested)
+        and model.status() != _TIMEOUT  # out of time: a second search would only time out too
+    ):
         # OR-Tools' Christofides fails (status FAIL) on some closed tours (start = end);
         # path-cheapest-arc always finds a route.
         params.first_solution_strategy = _FIRST_SOLUTION.PATH_CHEAPEST_ARC
         solution = _solve_interruptibly(model, params, incumbent, found)
     if solution is None:
-        if incumbent is not None and incumbent.stop_requested:
-            sequence = _nearest_neighbour(matrix, start, end)
-            result = OrderResult(sequence, sequence_length(matrix, sequence), FEASIBLE)
+        stopped = incumbent is not None and incumbent.stop_requested
+        if not stopped and model.status() != _TIMEOUT:
+            raise SolverError(f"OR-Tools routing found no route (status {model.status()})")
+        # Stopped, or out of time before the first route (Christofides alone outlasts a short
+        # limit on thousands of nodes): the greedy route is still a valid answer.
+        sequence = _nearest_neighbour(matrix, start, end)
+        result = OrderResult(sequence, sequence_length(matrix, sequence), FEASIBLE)
+        if incumbent is not None:
             incumbent.offer(result)
-            return result
-        raise SolverError(f"OR-Tools routing found no route (status {model.status()})")
+        return result
     sequence = _route(model, manager, solution.Value)
     if regions and not (incumbent is not None and incumbent.stop_requested):
         sequence = _improve_by_regions(
