@@ -206,6 +206,15 @@ def test_name_with_nul_byte(tmp_path: Path, capsys: pytest.CaptureFixture[str]) 
     run_cli(capsys, ["validate", "a\0b.json"], tmp_path, "not a valid file name")
 
 
+def test_name_with_a_newline_stays_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    run_cli(capsys, ["validate", str(tmp_path / "a\nb.json")], tmp_path, "a\\nb.json': no such")
+    broken = tmp_path / "c\nd.json"
+    broken.write_text("")
+    run_cli(capsys, ["validate", str(broken)], tmp_path, "d.json' is empty")
+
+
 @pytest.mark.parametrize(
     ("output", "expected"),
     [

@@ -28,6 +28,7 @@ def load_instance(path: str | os.PathLike[str], check: bool = True) -> Instance:
         Naming the offending element, for unreadable, malformed or infeasible files.
     """
     file = Path(path)
+    shown = _display(file)
     text = _read_text(file)
     suffix = file.suffix.lower()
     name = file.stem
@@ -45,7 +46,7 @@ def load_instance(path: str | os.PathLike[str], check: bool = True) -> Instance:
         instance = read_json_instance(text, name)
     else:
         raise InstanceError(
-            f"{file}: unknown instance format {suffix or '(no extension)'!r}"
+            f"{shown}: unknown instance format {suffix or '(no extension)'!r}"
             " (use .json, .geojson or .tsp)",
             "file",
         )
@@ -64,36 +65,44 @@ def _read_text(file: Path) -> str:
     would never end, so both are refused before opening. At most :data:`MAX_FILE_BYTES` are
     read even if the file grows meanwhile.
     """
+    shown = _display(file)
     try:
         info = file.stat()
         if stat.S_ISDIR(info.st_mode):
-            raise InstanceError(f"{file} is a directory, not an instance file", "file")
+            raise InstanceError(f"{shown} is a directory, not an instance file", "file")
         if not stat.S_ISREG(info.st_mode):
-            raise InstanceError(f"{file} is not a regular file", "file")
+            raise InstanceError(f"{shown} is not a regular file", "file")
         if info.st_size > MAX_FILE_BYTES:
-            raise InstanceError(f"{file} is larger than {MAX_FILE_BYTES >> 20} MiB", "file")
+            raise InstanceError(f"{shown} is larger than {MAX_FILE_BYTES >> 20} MiB", "file")
         with file.open("rb") as stream:
             data = stream.read(MAX_FILE_BYTES + 1)
     except FileNotFoundError:
-        raise InstanceError(f"{file}: no such file", "file") from None
+        raise InstanceError(f"{shown}: no such file", "file") from None
     except PermissionError:
-        raise InstanceError(f"{file}: permission denied", "file") from None
+        raise InstanceError(f"{shown}: permission denied", "file") from None
     except IsADirectoryError:
-        raise InstanceError(f"{file} is a directory, not an instance file", "file") from None
+        raise InstanceError(f"{shown} is a directory, not an instance file", "file") from None
     except ValueError:  # e.g. an embedded NUL byte in the name
         raise InstanceError(f"{str(file)!r} is not a valid file name", "file") from None
     except OSError as exc:
-        raise InstanceError(f"{file}: cannot read ({exc.strerror or exc})", "file") from None
+        raise InstanceError(f"{shown}: cannot read ({exc.strerror or exc})", "file") from None
     if len(data) > MAX_FILE_BYTES:
-        raise InstanceError(f"{file} is larger than {MAX_FILE_BYTES >> 20} MiB", "file")
+        raise InstanceError(f"{shown} is larger than {MAX_FILE_BYTES >> 20} MiB", "file")
     if not data.strip():
-        raise InstanceError(f"{file} is empty", "file")
+        raise InstanceError(f"{shown} is empty", "file")
     try:
         return data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         raise InstanceError(
-            f"{file} is not UTF-8 text (bad byte at offset {exc.start})", "file"
+            f"{shown} is not UTF-8 text (bad byte at offset {exc.start})", "file"
         ) from None
+
+
+def _display(file: Path) -> str:
+    """The file name as messages show it: quoted and escaped if it holds control characters,
+    so that an error stays one line whatever the name."""
+    text = str(file)
+    return text if text.isprintable() else repr(text)
 
 
 def _with_source(instance: Instance, source: str) -> Instance:
