@@ -131,14 +131,14 @@ def worker(args: argparse.Namespace) -> None:
     baseline = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     if args.trace:
         tracemalloc.start()
-    started = time.perf_counter()
+    started, cpu = time.perf_counter(), time.process_time()
     f = TOOLS[args.tool](instance)
-    seconds = time.perf_counter() - started
+    seconds, cpu = time.perf_counter() - started, time.process_time() - cpu
     traced = tracemalloc.get_traced_memory()[1] / 2**20 if args.trace else None
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     np.save(args.save, f)
-    print(json.dumps({"seconds": seconds, "rss_mb": rss, "rss_delta_mb": rss - baseline,
-                      "traced_mb": traced}))  # fmt: skip
+    print(json.dumps({"seconds": seconds, "cpu": cpu, "rss_mb": rss,
+                      "rss_delta_mb": rss - baseline, "traced_mb": traced}))  # fmt: skip
 
 
 def measure(tool: str, obstacles: int, terminals: int, seed: int, trace: bool = False) -> dict:
@@ -161,6 +161,7 @@ def median_runs(tool: str, obstacles: int, terminals: int, seed: int, runs: int)
     reports = [measure(tool, obstacles, terminals, seed) for _ in range(runs)]
     return {
         "seconds": statistics.median(r["seconds"] for r in reports),
+        "cpu": statistics.median(r["cpu"] for r in reports),
         "wall": statistics.median(r["wall"] for r in reports),
         "rss_mb": max(r["rss_mb"] for r in reports),
         "rss_delta_mb": max(r["rss_delta_mb"] for r in reports),
@@ -240,40 +241,75 @@ def head_to_head(lines: list[str], runs: int, pyvisgraph: bool) -> dict:
         results["pyvisgraph"] = median_runs("pyvisgraph", obstacles, terminals, seed, 1)
     ours = results["mdpp-opt"]
     lines.append(
-        "| tool | runs | median s (in process) | median s (whole process) | ratio to mdpp-opt "
-        "(in process / whole) | peak RSS MB | max rel. error of F vs mdpp-opt |"
+        "| tool | runs | median s in process (wall / CPU) | median s whole process | "
+        "ratio to mdpp-opt (in process wall / CPU / whole process) | peak RSS MB | "
+        "max rel. error of F vs mdpp-opt |"
     )
     lines.append("|---|---:|---:|---:|---:|---:|---:|")
     for tool, r in results.items():
-        ratio = f"{r['seconds'] / ours['seconds']:.1f}x / {r['wall'] / ours['wall']:.1f}x"
+        ratio = (
+            f"{r['seconds'] / ours['seconds']:.0f}x / {r['cpu'] / ours['cpu']:.0f}x / "
+            f"{r['wall'] / ours['wall']:.0f}x"
+        )
         error = relative_error(r["f"], ours["f"])
         lines.append(
-            f"| {tool} | {r['runs']} | {r['seconds']:.3f} | {r['wall']:.3f} | {ratio} | "
-            f"{r['rss_mb']:.0f} | {error:.1e} |"
+            f"| {tool} | {r['runs']} | {r['seconds']:.3f} / {r['cpu']:.3f} | {r['wall']:.3f} | "
+            f"{ratio} | {r['rss_mb']:.0f} | {error:.1e} |"
         )
     lines.append("")
     return results
 
 
-def growth(lines: list[str], runs: int, quick: bool, head: dict) -> None:
+def scale_target(lines: list[str], runs: int) -> None:
+    """The issue's target, measured interleaved so both maps see the same machine load."""
+    small, large = [], []
+    for _ in range(runs):
+        small.append(measure("mdpp-opt", 300, 20, 1))
+        large.append(measure("mdpp-opt", 1000, 200, 1))
+    lines.append("## Scale target: 1,000 obstacles / 200 terminals vs 300 obstacles / 20 terminals")
+    lines.append("")
+    lines.append("| map | runs | median s in process (wall / CPU) | median s whole process |")
+    lines.append("|---|---:|---:|---:|")
+    medians = {}
+    for label, reports in (("300 / 20", small), ("1000 / 200", large)):
+        wall = statistics.median(r["seconds"] for r in reports)
+        cpu = statistics.median(r["cpu"] for r in reports)
+        whole = statistics.median(r["wall"] for r in reports)
+        medians[label] = (wall, cpu, whole)
+        lines.append(f"| {label} | {runs} | {wall:.3f} / {cpu:.3f} | {whole:.3f} |")
+    (w0, c0, p0), (w1, c1, p1) = medians["300 / 20"], medians["1000 / 200"]
+    paired = statistics.median(b["cpu"] / a["cpu"] for a, b in zip(small, large, strict=True))
+    lines.append("")
+    lines.append(
+        f"Ratio (target at most 12x): in-process wall {w1 / w0:.1f}x, CPU {c1 / c0:.1f}x "
+        f"(median of interleaved pairs {paired:.1f}x), whole process {p1 / p0:.1f}x."
+    )
+    lines.append("")
+
+
+def growth(lines: list[str], runs: int, quick: bool) -> None:
     lines.append("## Growth of mdpp-opt (build + F + every path), one worker process each")
     lines.append("")
     lines.append(
-        "| obstacles | vertices | terminals | median s | vs 300/20 | peak RSS MB "
-        "(increase over imports) | tracemalloc peak MB | an n x n float matrix would be MB |"
+        "| obstacles | vertices | terminals | median s (wall / CPU) | CPU vs 300/20 | "
+        "peak RSS MB (increase over imports) | tracemalloc peak MB | "
+        "an n x n float matrix would be MB |"
     )
     lines.append("|---:|---:|---:|---:|---:|---:|---:|---:|")
     by_vertices = [(100, 20), (300, 20), (1000, 20)] + ([] if quick else [(2000, 20)])
     by_terminals = [(1000, 50), (1000, 200)] + ([] if quick else [(1000, 100), (300, 200)])
-    reference = head["mdpp-opt"]["seconds"]
+    rows = {}
     for obstacles, terminals in sorted(set(by_vertices + by_terminals)):
         r = median_runs("mdpp-opt", obstacles, terminals, 1, runs)
-        traced = measure("mdpp-opt", obstacles, terminals, 1, trace=True)["traced_mb"]
+        r["traced"] = measure("mdpp-opt", obstacles, terminals, 1, trace=True)["traced_mb"]
+        rows[obstacles, terminals] = r
+    reference = rows[300, 20]["cpu"]
+    for (obstacles, terminals), r in rows.items():
         n = vertices(make_map(obstacles, terminals, 1))
         lines.append(
-            f"| {obstacles} | {n} | {terminals} | {r['seconds']:.3f} | "
-            f"{r['seconds'] / reference:.1f}x | {r['rss_mb']:.0f} ({r['rss_delta_mb']:.0f}) | "
-            f"{traced:.0f} | {8 * n * n / 2**20:.0f} |"
+            f"| {obstacles} | {n} | {terminals} | {r['seconds']:.3f} / {r['cpu']:.3f} | "
+            f"{r['cpu'] / reference:.1f}x | {r['rss_mb']:.0f} ({r['rss_delta_mb']:.0f}) | "
+            f"{r['traced']:.0f} | {8 * n * n / 2**20:.0f} |"
         )
     lines.append("")
 
@@ -295,30 +331,27 @@ def main() -> None:
         worker(args)
         return
     import platform
+    from importlib.metadata import version
 
-    import extremitypathfinder
     import shapely
 
     lines = [
         "# Geometry benchmark (benchmarks/geometry.py)",
         "",
         f"python {platform.python_version()}, shapely {shapely.__version__}, numpy "
-        f"{np.__version__}, extremitypathfinder {getattr(extremitypathfinder, '__version__', '?')}"
-        f", {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f} at start",
+        f"{np.__version__}, extremitypathfinder {version('extremitypathfinder')}, pyvisgraph "
+        f"{version('pyvisgraph')}, {os.cpu_count()} CPUs, "
+        f"load average {os.getloadavg()[0]:.1f} at start",
         "",
     ]
     warnings.simplefilter("ignore")  # extremitypathfinder warns on every query
     agreement_section(lines, args.quick)
     print("\n".join(lines), flush=True)
     head = head_to_head(lines, args.runs, pyvisgraph=not args.quick)
-    print("\n".join(lines[-len(head) - 5 :]), flush=True)
-    growth(lines, args.runs, args.quick, head)
-    big = [line for line in lines if line.startswith("| 1000 |") and "| 200 |" in line]
-    lines.append(
-        "Target: 1,000 obstacles with 200 terminals within 12x the 300-obstacle, 20-terminal "
-        "time (the 'vs 300/20' column of the 1000/200 row): "
-        + (big[0].split("|")[5] if big else "?")
-    )
+    print("\n".join(lines[-len(head) - 4 :]), flush=True)
+    scale_target(lines, args.runs)
+    print("\n".join(lines[-8:]), flush=True)
+    growth(lines, args.runs, args.quick)
     lines.append(f"Load average {os.getloadavg()[0]:.1f} at the end.")
     report = "\n".join(lines) + "\n"
     print(report)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import shapely
@@ -46,6 +46,7 @@ class DistanceMatrix:
     terminal_nodes: np.ndarray
     predecessors: np.ndarray | None
     edges: int = 0
+    _trees: dict[int, list[int]] = field(default_factory=dict, init=False, repr=False)
 
     def __post_init__(self) -> None:
         for array in (self.terminals, self.distances, self.nodes, self.terminal_nodes):
@@ -60,17 +61,24 @@ class DistanceMatrix:
     def path(self, i: int, j: int) -> np.ndarray:
         """The shortest polyline from terminal ``i`` to terminal ``j``, as ``(m, 2)`` points."""
         a, b = self.terminals[i], self.terminals[j]
-        if self.predecessors is None or np.array_equal(a, b):
-            return np.array([a, b]) if not np.array_equal(a, b) else np.array([a])
-        tree = self.predecessors[i]
-        source, node = self.terminal_nodes[i], self.terminal_nodes[j]
+        if a[0] == b[0] and a[1] == b[1]:
+            return np.array([a])
+        if self.predecessors is None:
+            return np.array([a, b])
+        # Walking a Python list is several times faster than indexing numpy scalars, and plans
+        # expand many legs from the same few sources.
+        tree = self._trees.get(i)
+        if tree is None:
+            tree = self._trees[i] = self.predecessors[i].tolist()
+        source, node = int(self.terminal_nodes[i]), int(self.terminal_nodes[j])
         chain = [node]
         while node != source:
             node = tree[node]
             if node < 0:
                 raise UnreachableError(f"{self.labels[j]} cannot be reached from {self.labels[i]}")
             chain.append(node)
-        return self.nodes[chain[::-1]]
+        chain.reverse()
+        return self.nodes[chain]
 
 
 def distance_matrix(
