@@ -7,13 +7,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import shapely
-from scipy.sparse import coo_array
+from scipy.sparse import coo_array, csr_array
 from scipy.sparse.csgraph import dijkstra
 
 from mdpp_opt.errors import UnreachableError
 from mdpp_opt.freespace import FreeSpace, build_free_space
 from mdpp_opt.instance import Instance, format_point
-from mdpp_opt.visibility import build_visibility_graph
+from mdpp_opt.visibility import VisibilityGraph, build_visibility_graph
 
 
 @dataclass(frozen=True, eq=False)
@@ -29,14 +29,19 @@ class DistanceMatrix:
     distances
         ``(k, k)`` matrix F (symmetric, zero diagonal, triangle inequality holds).
     nodes
-        ``(N, 2)`` coordinates of the graph nodes (corners first, then terminals).
+        ``(N, 2)`` coordinates of the graph nodes (corners and pinch points first, then the
+        terminals).
     terminal_nodes
-        ``(k,)`` graph node of each terminal.
+        ``(k,)`` graph node of each terminal (where its paths start).
     predecessors
         ``(k, N)`` shortest-path tree from each terminal (``-9999`` where none), or ``None``
         when free space is convex and every path is a straight segment.
     edges
         Number of edges in the visibility graph (0 when no graph was needed).
+    target_nodes
+        ``(k,)`` node where paths *to* each terminal end (terminals have a source and a target
+        copy in the graph, see ``models/shortest_paths.md``); ``None``: the same as
+        ``terminal_nodes``.
     """
 
     labels: tuple[str, ...]
@@ -46,11 +51,14 @@ class DistanceMatrix:
     terminal_nodes: np.ndarray
     predecessors: np.ndarray | None
     edges: int = 0
+    target_nodes: np.ndarray | None = None
     _trees: dict[int, list[int]] = field(default_factory=dict, init=False, repr=False)
 
     def __post_init__(self) -> None:
         for array in (self.terminals, self.distances, self.nodes, self.terminal_nodes):
             array.flags.writeable = False
+        if self.target_nodes is not None:
+            self.target_nodes.flags.writeable = False
         if self.predecessors is not None:
             self.predecessors.flags.writeable = False
 
@@ -70,7 +78,8 @@ class DistanceMatrix:
         tree = self._trees.get(i)
         if tree is None:
             tree = self._trees[i] = self.predecessors[i].tolist()
-        source, node = int(self.terminal_nodes[i]), int(self.terminal_nodes[j])
+        targets = self.terminal_nodes if self.target_nodes is None else self.target_nodes
+        source, node = int(self.terminal_nodes[i]), int(targets[j])
         chain = [node]
         while node != source:
             node = tree[node]
@@ -153,14 +162,9 @@ def terminal_distances(
         )
     graph = build_visibility_graph(free, terminals)
     graph_done = time.perf_counter()
-    size = len(graph.nodes)
-    # Explicit zero-length edges (a terminal on a corner, corners shared by two rings) are kept
-    # by the sparse format and count as edges for csgraph.
-    adjacency = coo_array((graph.lengths, (graph.rows, graph.cols)), shape=(size, size)).tocsr()
-    dist, pred = dijkstra(
-        adjacency, directed=False, indices=graph.terminal_nodes, return_predecessors=True
-    )
-    distances = dist[:, graph.terminal_nodes]
+    adjacency, nodes, sources, targets = _leaf_terminal_graph(graph, terminals)
+    dist, pred = dijkstra(adjacency, directed=True, indices=sources, return_predecessors=True)
+    distances = dist[:, targets]
     # Coincident terminals (a task on the start, duplicate tasks) are zero apart whatever the
     # graph says.
     same = np.all(terminals[:, None, :] == terminals[None, :, :], axis=2)
@@ -169,8 +173,43 @@ def terminal_distances(
     distances = np.minimum(distances, distances.T)
     _record(timings, started, graph_done)
     return DistanceMatrix(
-        labels, terminals, distances, graph.nodes, graph.terminal_nodes, pred, len(graph.rows)
+        labels, terminals, distances, nodes, sources, pred, len(graph.rows), targets
     )
+
+
+def _leaf_terminal_graph(
+    graph: VisibilityGraph, terminals: np.ndarray
+) -> tuple[csr_array, np.ndarray, np.ndarray, np.ndarray]:
+    """The directed graph Dijkstra runs on: terminals only as first and last nodes.
+
+    A shortest path never bends at a terminal (a terminal on a corner has that corner's node
+    beside it), so each terminal appears twice: a *source* copy with edges only out to what it
+    sees, and a *target* copy with edges only in. Dijkstra from a source then never relaxes the
+    edges of the other terminals, which dominate when there are many tasks and few obstacles.
+
+    Returns the CSR adjacency, the node coordinates (corners and pinches, sources, targets),
+    and the source and target node of each terminal.
+    """
+    n, k = graph.n_corners, len(terminals)
+    rows, cols, lengths = graph.rows, graph.cols, graph.lengths
+    sources = np.arange(n, n + k)
+    targets = sources + k
+    inner = cols < n  # rows < cols, and terminals follow the corners
+    mixed = (rows < n) & ~inner
+    direct = rows >= n
+    # Corner to corner both ways; source -> corner -> target; source -> target for terminals
+    # that see each other.
+    c, t, w = rows[mixed], cols[mixed], lengths[mixed]
+    a, b, v = rows[direct], cols[direct], lengths[direct]
+    tail = np.concatenate([rows[inner], cols[inner], t, c, a, b])
+    head = np.concatenate([cols[inner], rows[inner], c, t + k, b + k, a + k])
+    weight = np.concatenate([lengths[inner], lengths[inner], w, w, v, v])
+    size = n + 2 * k
+    # Explicit zero-length edges (a terminal on a corner, corners shared by two rings) are kept
+    # by the sparse format and count as edges for csgraph.
+    adjacency = coo_array((weight, (tail, head)), shape=(size, size)).tocsr()
+    nodes = np.concatenate([graph.nodes[:n], terminals, terminals])
+    return adjacency, nodes, sources, targets
 
 
 def _pairwise(points: np.ndarray) -> np.ndarray:
