@@ -49,13 +49,23 @@ def boxed(instance: Instance) -> Instance:
     (x0, y0), (x1, y1) = xy.min(axis=0) - CELL, xy.max(axis=0) + CELL
     box = ((x0, y0), (x1, y0), (x1, y1), (x0, y1))
     return Instance(
-        instance.name, instance.start, instance.end, instance.tasks, instance.obstacles, box
+        instance.name,
+        instance.start,
+        instance.end,
+        instance.tasks,
+        instance.obstacles,
+        box,
+        instance.robot_radius,
     )
 
 
-def make_map(obstacles: int, terminals: int, seed: int, nonconvex: float = 0.5) -> Instance:
+def make_map(
+    obstacles: int, terminals: int, seed: int, nonconvex: float = 0.5, radius: float = 0.0
+) -> Instance:
     """The benchmark map: a random field in a box."""
-    return boxed(random_field(obstacles, terminals, seed=seed, nonconvex=nonconvex))
+    return boxed(
+        random_field(obstacles, terminals, seed=seed, nonconvex=nonconvex, robot_radius=radius)
+    )
 
 
 # --------------------------------------------------------------------------- the tools
@@ -127,7 +137,7 @@ def worker(args: argparse.Namespace) -> None:
 
     # extremitypathfinder warns on every query that its map is already prepared.
     warnings.simplefilter("ignore")
-    instance = make_map(args.obstacles, args.terminals, args.seed)
+    instance = make_map(args.obstacles, args.terminals, args.seed, radius=args.radius)
     baseline = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     if args.trace:
         tracemalloc.start()
@@ -141,12 +151,17 @@ def worker(args: argparse.Namespace) -> None:
                       "rss_delta_mb": rss - baseline, "traced_mb": traced}))  # fmt: skip
 
 
-def measure(tool: str, obstacles: int, terminals: int, seed: int, trace: bool = False) -> dict:
+def measure(
+    tool: str, obstacles: int, terminals: int, seed: int, trace: bool = False, radius: float = 0.0
+) -> dict:
     """Run one worker process; its report plus the whole process's wall time and F."""
     with tempfile.TemporaryDirectory() as tmp:
         save = os.path.join(tmp, "f.npy")
-        command = [sys.executable, __file__, "--worker", tool, str(obstacles), str(terminals),
-                   str(seed), "--save", save] + (["--trace"] if trace else [])  # fmt: skip
+        command = [
+            *(sys.executable, __file__, "--worker", tool, str(obstacles), str(terminals)),
+            *(str(seed), "--save", save, "--radius", str(radius)),
+            *(["--trace"] if trace else []),
+        ]
         started = time.perf_counter()
         out = subprocess.run(command, capture_output=True, text=True, check=True)
         wall = time.perf_counter() - started
@@ -156,9 +171,11 @@ def measure(tool: str, obstacles: int, terminals: int, seed: int, trace: bool = 
     return report
 
 
-def median_runs(tool: str, obstacles: int, terminals: int, seed: int, runs: int) -> dict:
+def median_runs(
+    tool: str, obstacles: int, terminals: int, seed: int, runs: int, radius: float = 0.0
+) -> dict:
     """Median seconds (in-process and whole-process) over ``runs`` fresh processes."""
-    reports = [measure(tool, obstacles, terminals, seed) for _ in range(runs)]
+    reports = [measure(tool, obstacles, terminals, seed, radius=radius) for _ in range(runs)]
     return {
         "seconds": statistics.median(r["seconds"] for r in reports),
         "cpu": statistics.median(r["cpu"] for r in reports),
@@ -314,6 +331,26 @@ def growth(lines: list[str], runs: int, quick: bool) -> None:
     lines.append("")
 
 
+def radius_section(lines: list[str], runs: int) -> None:
+    """A robot radius multiplies the corners (each obstacle corner becomes a fan)."""
+    lines.append("## Robot radius: 300 obstacles, 20 terminals")
+    lines.append("")
+    lines.append("| robot radius | graph nodes | median s (wall / CPU) | CPU vs radius 0 |")
+    lines.append("|---:|---:|---:|---:|")
+    from mdpp_opt.freespace import build_free_space
+
+    reference = None
+    for radius in (0.0, 0.1, 0.3):
+        r = median_runs("mdpp-opt", 300, 20, 1, runs, radius=radius)
+        free = build_free_space(make_map(300, 20, 1, radius=radius))
+        reference = reference or r["cpu"]
+        lines.append(
+            f"| {radius:g} | {len(free.corners) + len(free.pinches) + 20} | "
+            f"{r['seconds']:.3f} / {r['cpu']:.3f} | {r['cpu'] / reference:.1f}x |"
+        )
+    lines.append("")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=3)
@@ -322,6 +359,7 @@ def main() -> None:
     parser.add_argument("--worker", nargs=4, metavar=("TOOL", "OBSTACLES", "TERMINALS", "SEED"))
     parser.add_argument("--save")
     parser.add_argument("--trace", action="store_true")
+    parser.add_argument("--radius", type=float, default=0.0)
     args = parser.parse_args()
     if args.worker:
         tool, obstacles, terminals, seed = args.worker
@@ -352,6 +390,7 @@ def main() -> None:
     scale_target(lines, args.runs)
     print("\n".join(lines[-8:]), flush=True)
     growth(lines, args.runs, args.quick)
+    radius_section(lines, args.runs)
     lines.append(f"Load average {os.getloadavg()[0]:.1f} at the end.")
     report = "\n".join(lines) + "\n"
     print(report)

@@ -22,6 +22,7 @@ def random_field(
     nonconvex: float = 0.5,
     seed: int = 0,
     cell: float = 10.0,
+    robot_radius: float = 0.0,
 ) -> Instance:
     """A square map with ``n_obstacles`` disjoint polygons and ``n_terminals`` free points.
 
@@ -39,6 +40,8 @@ def random_field(
         Seed of the random generator; the same seed gives the same map.
     cell
         Side of a grid cell (the map is ``side * cell`` wide).
+    robot_radius
+        The robot's radius; terminals keep more than that from the obstacles.
     """
     rng = np.random.default_rng(seed)
     side = math.ceil(math.sqrt(n_obstacles))
@@ -56,7 +59,7 @@ def random_field(
             radii = np.full(vertices, rng.uniform(0.25, 0.4) * cell)
         ring = np.column_stack([cx + radii * np.cos(angles), cy + radii * np.sin(angles)])
         obstacles.append(tuple((float(x), float(y)) for x, y in ring))
-    terminals = _free_points(rng, obstacles, n_terminals, side * cell)
+    terminals = _free_points(rng, obstacles, n_terminals, side * cell, 1.1 * robot_radius)
     start, *tasks, end = terminals
     return Instance(
         name=f"field-{n_obstacles}-{n_terminals}-{seed}",
@@ -64,17 +67,18 @@ def random_field(
         end=end,
         tasks=tuple(Task(p) for p in tasks),
         obstacles=tuple(obstacles),
+        robot_radius=robot_radius,
     )
 
 
 def _free_points(
-    rng: np.random.Generator, obstacles: list, count: int, width: float
+    rng: np.random.Generator, obstacles: list, count: int, width: float, clearance: float
 ) -> list[tuple[float, float]]:
     import shapely
 
     blocked = shapely.unary_union([shapely.Polygon(o) for o in obstacles])
     # Keep a small gap to the obstacles so points are comfortably in free space for every peer.
-    blocked = blocked.buffer(0.01 * width / max(1, math.sqrt(len(obstacles))))
+    blocked = blocked.buffer(max(clearance, 0.01 * width / max(1, math.sqrt(len(obstacles)))))
     shapely.prepare(blocked)
     points: list[tuple[float, float]] = []
     while len(points) < count:
