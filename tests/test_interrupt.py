@@ -81,34 +81,31 @@ def workdir(tmp_path: Path) -> Iterator[Path]:
     yield tmp_path
 
 
-def test_ctrl_c_during_the_search_writes_the_best_plan(workdir: Path) -> None:
-    instance = grid_instance(300, 5)
+# solver -> (tasks, seconds to let the search run after it was announced). cp-sat first
+# spends ~1.5 s on its routing hint and bound for 80 tasks: 3 s puts the interrupt inside the
+# CP-SAT search itself, where OR-Tools' own SIGINT handler once aborted the process.
+SEARCHES = {"routing": (300, 1.0), "cp-sat": (80, 3.0), "held-karp": (21, 0.5)}
+
+
+@pytest.mark.parametrize("solver", sorted(SEARCHES))
+def test_ctrl_c_during_the_search_writes_the_best_plan(workdir: Path, solver: str) -> None:
+    tasks, wait = SEARCHES[solver]
+    instance = grid_instance(tasks, 5)
     (workdir / "big.json").write_text(json.dumps(instance))
-    run = Running(
-        [
-            "solve",
-            "big.json",
-            "--solver",
-            "routing",
-            "--time-limit",
-            "60",
-            "-o",
-            "plan.json",
-            "--verbose",
-            "--quiet",
-        ],
-        workdir,
-    )
-    run.wait_for("ordering 300 tasks", timeout=90)
-    time.sleep(1.0)  # let the local search run for a while
+    argv = ["solve", "big.json", "--solver", solver, "--time-limit", "60", "-o", "plan.json"]
+    run = Running([*argv, "--verbose", "--quiet"], workdir)
+    run.wait_for(f"ordering {tasks} tasks", timeout=90)
+    time.sleep(wait)  # let the search run for a while
     code, latency = run.interrupt(timeout=15)
+    if code == 0 and solver == "held-karp":
+        pytest.skip("held-karp finished before the interrupt arrived")
     assert code == 130, run.lines
     assert latency < 3.0, f"took {latency:.2f} s to stop"
     assert [m for m in run.messages() if m] == ["interrupted: wrote the best plan found so far"]
     assert not any("Traceback" in line for line in run.lines)
     plan = json.loads((workdir / "plan.json").read_text())
     assert plan["status"] == "feasible"
-    assert sorted(plan["order"]) == list(range(300))
+    assert sorted(plan["order"]) == list(range(tasks))
     assert plan["path"][0] == instance["start"] and plan["path"][-1] == instance["end"]
     assert plan["length"] == pytest.approx(sum(leg["length"] for leg in plan["legs"]))
     assert sorted(os.listdir(workdir)) == ["big.json", "plan.json"]  # no temporary left

@@ -218,6 +218,10 @@ def cp_sat(
     solver.parameters.max_time_in_seconds = remaining
     solver.parameters.num_workers = num_workers
     solver.parameters.random_seed = int(seed)
+    # CP-SAT's own SIGINT handler aborts the process (std::bad_function_call) when the search
+    # runs in a worker thread, and elsewhere swallows Ctrl-C; Python's handler and
+    # _solve_interruptibly stop the search instead.
+    solver.parameters.catch_sigint_signal = False
 
     def decode(chosen: list[tuple[int, int]], status: str) -> OrderResult:
         successor = dict(chosen)
@@ -257,9 +261,11 @@ def _solve_interruptibly(
     recorder: _Recorder | None,
     incumbent: Incumbent | None,
 ) -> int:
-    """Solve in a worker thread so this one can watch the stop request (and take Ctrl-C)."""
-    if incumbent is None:
-        return solver.solve(model)
+    """Solve in a worker thread so this one can watch the stop request (and take Ctrl-C).
+
+    Without an incumbent too: a KeyboardInterrupt raised here while waiting stops the search
+    and waits for the worker before it propagates, so no search outlives the caller.
+    """
     outcome: list[int] = []
     failure: list[BaseException] = []
 
@@ -272,11 +278,16 @@ def _solve_interruptibly(
     worker = threading.Thread(target=work, name="mdpp-cp-sat", daemon=True)
     worker.start()
     stopped = False
-    while worker.is_alive():
-        worker.join(_POLL_SECONDS)
-        if not stopped and incumbent.stop_requested:
-            solver.stop_search()
-            stopped = True
+    try:
+        while worker.is_alive():
+            worker.join(_POLL_SECONDS)
+            if not stopped and incumbent is not None and incumbent.stop_requested:
+                solver.stop_search()
+                stopped = True
+    except BaseException:
+        solver.stop_search()
+        worker.join()
+        raise
     if failure:
         raise failure[0]
     return outcome[0]
