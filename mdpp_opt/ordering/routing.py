@@ -375,9 +375,12 @@ def _solve_interruptibly(
     request; ``RoutingModel.CancelSearch`` is OR-Tools' thread-safe way to end a search early,
     and it still returns the best solution found. It is not called before the first solution
     (``found[0]``), so a stopped search still returns a route.
+
+    Without an incumbent too: Ctrl-C then raises KeyboardInterrupt in this thread (at the
+    search's next solution, when the worker lets go of the GIL), which cancels the search and
+    waits for the worker before propagating. In the searching thread it would land inside an
+    OR-Tools callback and be lost.
     """
-    if incumbent is None:
-        return model.SolveWithParameters(params)
     outcome: list[pywrapcp.Assignment | None] = [None]
     failure: list[BaseException] = []
 
@@ -390,11 +393,16 @@ def _solve_interruptibly(
     worker = threading.Thread(target=work, name="mdpp-routing", daemon=True)
     worker.start()
     cancelled = False
-    while worker.is_alive():
-        worker.join(_POLL_SECONDS)
-        if not cancelled and incumbent.stop_requested and found[0]:
-            model.CancelSearch()
-            cancelled = True
+    try:
+        while worker.is_alive():
+            worker.join(_POLL_SECONDS)
+            if not cancelled and incumbent is not None and incumbent.stop_requested and found[0]:
+                model.CancelSearch()
+                cancelled = True
+    except BaseException:
+        model.CancelSearch()
+        worker.join()
+        raise
     if failure:
         raise failure[0]
     return outcome[0]
