@@ -205,3 +205,22 @@ def test_routing_stopped_before_its_first_route_still_answers(k: int) -> None:
     assert result.status == "feasible"
     assert sorted(result.sequence[1:-1]) == list(range(1, k - 1))
     assert incumbent.best == result
+
+
+@pytest.mark.parametrize("name", ["routing", "cp-sat"])
+def test_ctrl_c_without_an_incumbent_raises_keyboard_interrupt(name: str) -> None:
+    """Library calls without an incumbent (``mdpp compare``): Ctrl-C must not be lost inside
+    OR-Tools (it was: the search ran on and the interrupt vanished) nor abort the process."""
+    k = 300 if name == "routing" else 60
+    cost = euclidean(np.random.default_rng(1).uniform(0, 100, (k, 2)))
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    timer = threading.Timer(1.5, os.kill, (os.getpid(), signal.SIGINT))
+    started = time.monotonic()
+    try:
+        timer.start()
+        with pytest.raises(KeyboardInterrupt):
+            SOLVERS[name](cost, 0, k - 1, time_limit=30)
+    finally:
+        timer.cancel()
+        signal.signal(signal.SIGINT, previous)
+    assert time.monotonic() - started < 1.5 + 3.0
