@@ -251,3 +251,19 @@ def test_heuristic_and_cp_sat_plans_are_valid_too(solver: str) -> None:
     reference = solve(instance, solver="held-karp")
     assert plan.length >= reference.length - 1e-9 * reference.length
     assert np.isclose(plan.length, reference.length, rtol=1e-6)
+
+
+def test_every_task_of_a_large_regular_grid_is_reachable() -> None:
+    """400 identical non-convex obstacles in a grid with corridors between them: every task is
+    reachable. A working copy of the visibility graph once cut task 19 of exactly this map off
+    (blocks of candidate segments), so it stays as a regression case."""
+    from mdpp_opt.distances import distance_matrix
+    from tests.big_maps import grid_instance
+
+    instance = instance_from_mapping(grid_instance(50, 20, seed=0))
+    matrix = distance_matrix(instance)
+    f = np.asarray(matrix.distances)
+    assert np.all(np.isfinite(f))
+    assert np.allclose(f, f.T)
+    straight = np.hypot(*(matrix.terminals[:, None, :] - matrix.terminals[None, :, :]).T)
+    assert np.all(f >= straight.T - 1e-9)
