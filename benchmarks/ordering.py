@@ -113,9 +113,7 @@ def tsplib_part(quick: bool) -> None:
 # --------------------------------------------------------------------------- peers
 
 
-def dummy_closed(
-    cost: np.ndarray, start: int, end: int, scale: float = PEER_SCALE
-) -> np.ndarray:
+def dummy_closed(cost: np.ndarray, start: int, end: int, scale: float = PEER_SCALE) -> np.ndarray:
     """Integer matrix with node ``k`` joined at 0 to start and end, prohibitively to the rest."""
     k = cost.shape[0]
     ints = np.rint(cost * scale).astype(np.int64)

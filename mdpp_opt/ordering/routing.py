@@ -43,7 +43,19 @@ WHOLE_ROUTE_MAX_NODES = 600
 """Below this many nodes the region search starts from a guided local search on the whole route
 (which gets :data:`WHOLE_ROUTE_SHARE` of the search time) rather than from the first route."""
 
-WHOLE_ROUTE_SHARE = 0.5
+WHOLE_ROUTE_SHARE = 0.1
+"""Measured on TSPLIB rat99, pr144, eil101, bier127, kroA100, ch150 at 10 s: giving the whole-route
+search half the time left 0.9-6.9% gaps; a tenth, with smaller regions, 0.1-2.7%."""
+
+
+def region_size(k: int) -> int:
+    """Nodes freed per region step: a quarter of the route, between 25 and
+    :data:`~mdpp_opt.ordering.routing_lns.REGION_SIZE` (80) (regions of 30 beat 50 and 80 on
+    100-150-node TSPLIB instances; on 1,000 nodes 30-80 are alike)."""
+    from mdpp_opt.ordering.routing_lns import REGION_SIZE
+
+    return int(min(REGION_SIZE, max(25, k // 4)))
+
 
 # How often the waiting thread looks at the stop request while the search runs in the worker.
 _POLL_SECONDS = 0.05
@@ -342,6 +354,7 @@ def _improve_by_regions(
         deadline=math.inf if solution_limit is not None else deadline,
         seed=seed,
         max_steps=solution_limit,
+        region_size=region_size(len(matrix)),
         sub_solution_limit=None if solution_limit is None else _SUB_SOLUTIONS,
         should_stop=(lambda: incumbent.stop_requested) if incumbent is not None else None,
         on_improvement=offer,
