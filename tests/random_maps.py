@@ -34,7 +34,9 @@ def obstacles(draw: st.DrawFn) -> list[list[tuple[float, float]]]:
 
 
 @st.composite
-def map_instances(draw: st.DrawFn, max_tasks: int = 6, closed: bool | None = None) -> dict[str, Any]:
+def map_instances(
+    draw: st.DrawFn, max_tasks: int = 6, closed: bool | None = None
+) -> dict[str, Any]:
     """Instance JSON data for a small valid-looking map (terminals outside obstacle interiors).
 
     Terminals may still be unreachable (an enclosed pocket); callers skip those.

@@ -9,8 +9,15 @@ from hypothesis import strategies as st
 from mdpp_opt.distances import distance_matrix
 from mdpp_opt.errors import UnreachableError
 from mdpp_opt.ordering import enumerate_orders, routing
+from mdpp_opt.ordering.routing import COST_RESOLUTION
 from mdpp_opt.readers.json_instance import instance_from_mapping
 from tests.random_maps import map_instances
+
+
+def scaling_slack(cost) -> float:
+    """Routing optimises integer costs (longest arc = COST_RESOLUTION units): each arc may be
+    off by half a unit, so two routes closer than that are indistinguishable to it."""
+    return len(cost) * float(cost.max()) / COST_RESOLUTION
 
 
 @settings(
@@ -29,7 +36,10 @@ def test_routing_matches_enumeration_on_random_maps(data: dict) -> None:
     exact = enumerate_orders(matrix.distances, 0, k - 1)
     heuristic = routing(matrix.distances, 0, k - 1, time_limit=2, solution_limit=200, bound=False)
     assert sorted(heuristic.sequence[1:-1]) == list(range(1, k - 1))
-    assert heuristic.length == pytest.approx(exact.length, rel=1e-9, abs=1e-9)
+    assert heuristic.length >= exact.length - 1e-9 * max(1.0, exact.length)
+    assert heuristic.length == pytest.approx(
+        exact.length, rel=1e-9, abs=scaling_slack(matrix.distances)
+    )
 
 
 @settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -44,5 +54,7 @@ def test_closed_tours_agree_and_return_to_start(data: dict, extra: int) -> None:
     k = matrix.size
     exact = enumerate_orders(matrix.distances, 0, k - 1)
     heuristic = routing(matrix.distances, 0, k - 1, time_limit=2, solution_limit=200, bound=False)
-    assert heuristic.length == pytest.approx(exact.length, rel=1e-9, abs=1e-9)
+    assert heuristic.length == pytest.approx(
+        exact.length, rel=1e-9, abs=scaling_slack(matrix.distances)
+    )
     assert matrix.distances[0, k - 1] == 0.0
