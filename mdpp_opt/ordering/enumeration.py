@@ -27,6 +27,14 @@ MAX_TASKS = 10
 _SUFFIX = 7
 
 
+def _order_count(t: int) -> str:
+    """``t!`` for a message: exact while short, else its magnitude (it has ~t log t digits)."""
+    if t <= 15:
+        return f"{math.factorial(t):,}"
+    exponent = math.lgamma(t + 1) / math.log(10)
+    return f"about {10 ** (exponent % 1):.1f}e{int(exponent)}"
+
+
 def _suffix_table(m: int) -> np.ndarray:
     """All orders of ``range(m)`` as an ``(m!, m)`` array, in lexicographic order."""
     return np.array(list(itertools.permutations(range(m))), dtype=np.intp).reshape(-1, m)
@@ -92,7 +100,7 @@ def enumerate_orders(
     if t > MAX_TASKS:
         raise SolverError(
             f"enumerate tries all t! orders and refuses more than {MAX_TASKS} tasks "
-            f"(got {t}: {math.factorial(t):,} orders); use held-karp, cp-sat or routing"
+            f"(got {t}: {_order_count(t)} orders); use held-karp, cp-sat or routing"
         )
     suffix_len = min(t, _SUFFIX)
     table = _suffix_table(suffix_len)
