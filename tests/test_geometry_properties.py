@@ -94,6 +94,29 @@ def test_fast_f_equals_brute_force_on_float_maps_long(kwargs: dict) -> None:
     _fast_equals_brute_on_floats(kwargs)
 
 
+def _fast_equals_brute_on_grid_with_radius(data: dict, radius: float) -> None:
+    # Touching and overlapping grid obstacles with a robot radius: fans merge and pinch.
+    points = [data["start"], *data["tasks"], data["end"]]
+    instance, free = settle_instance(points, data["obstacles"], data.get("boundary"), radius)
+    terminals = np.asarray(instance.terminals, dtype=float)
+    fast = terminal_distances(free, terminals)
+    assert_same_f(fast.distances, brute_force_f(free, terminals))
+    check_paths(instance, fast)
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=list(HealthCheck))
+@given(data=map_instances(max_tasks=4), radius=st.sampled_from([0.25, 0.5]))
+def test_fast_f_equals_brute_force_on_grid_maps_with_radius(data: dict, radius: float) -> None:
+    _fast_equals_brute_on_grid_with_radius(data, radius)
+
+
+@pytest.mark.slow
+@settings(max_examples=400, deadline=None, suppress_health_check=list(HealthCheck))
+@given(data=map_instances(max_tasks=5), radius=st.sampled_from([0.1, 0.25, 0.5, 1.0]))
+def test_fast_f_equals_brute_force_on_grid_maps_with_radius_long(data: dict, radius: float) -> None:
+    _fast_equals_brute_on_grid_with_radius(data, radius)
+
+
 @SETTINGS
 @given(kwargs=float_maps(), data=st.data())
 def test_f_is_a_metric(kwargs: dict, data: st.DataObject) -> None:
