@@ -1,11 +1,11 @@
 """Reduced visibility graph over free-space corners and terminals (the paper's matrix E).
 
 Nodes are the reflex corners of free space (convex corners of the merged obstacles, reflex
-corners of the boundary), followed by the terminals. Two nodes are joined when the segment
-between them is free (it stays in the closed free region, up to the tolerance) and, at every
-corner end, tangent to the obstacle there: both ring neighbours of the corner lie on one closed
-side of the segment's line. Only such segments can be part of a shortest path, so the others
-are never tested.
+corners of the boundary), then the pinch points (where free space narrows to a point), then the
+terminals. Two nodes are joined when the segment between them is free (it stays in the closed
+free region, up to the tolerance) and, at every corner end, tangent to the obstacle there: both
+ring neighbours of the corner lie on one closed side of the segment's line. Only such segments
+can be part of a shortest path, so the others are never tested.
 
 Candidates pass three filters, cheapest first, all vectorised with numpy:
 
@@ -15,11 +15,13 @@ Candidates pass three filters, cheapest first, all vectorised with numpy:
    lies strictly inside such an arc and that reaches beyond the farthest vertex must cross the
    obstacle's interior, so it is blocked without asking shapely. This rejects most of the
    blocked candidates of a dense field;
-3. the exact test for the rest: the prepared free region grown by the tolerance must cover the
-   segment (``shapely.covers``, one bulk call per block).
+3. the exact test for the rest (:class:`_Walls`): the ring edges of the free region grown by the
+   tolerance, binned in a uniform grid; a segment is blocked iff it meets one of them.
 
-Candidate pairs are produced and tested in blocks of rows, so memory grows with the number of
-edges, not with the square of the number of corners.
+:func:`segments_free` decides the same rule with ``shapely.covers`` instead; the brute-force
+reference (:func:`brute_force_visibility`) and the tests use it, so the fast path is checked
+against code it does not share. Candidate pairs are produced and tested in blocks of rows, so
+memory grows with the number of edges, not with the square of the number of corners.
 """
 
 from __future__ import annotations
