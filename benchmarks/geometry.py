@@ -2,7 +2,7 @@
 
 Run by hand (never part of the test run)::
 
-    python benchmarks/geometry.py                 # everything, about 10 minutes
+    python benchmarks/geometry.py                 # everything, about 20 minutes
     python benchmarks/geometry.py --quick         # no pyvisgraph, fewer sizes
     python benchmarks/geometry.py -o benchmarks/results/geometry.txt
 
