@@ -27,6 +27,8 @@ from mdpp_opt.ordering.base import (
     sequence_length,
     trivial_result,
 )
+from mdpp_opt.ordering.polish import is_symmetric
+from mdpp_opt.ordering.polish import polish as polish_route
 
 COST_RESOLUTION = 10_000_000
 """The longest arc becomes this many integer units (see :func:`integer_costs`)."""
@@ -42,6 +44,20 @@ LNS_MIN_NODES = 100
 WHOLE_ROUTE_MAX_NODES = 600
 """Below this many nodes the region search starts from a guided local search on the whole route
 (which gets :data:`WHOLE_ROUTE_SHARE` of the search time) rather than from the first route."""
+
+POLISH_MIN_NODES = 50
+"""From this many nodes on (symmetric costs) the route is polished
+(:mod:`mdpp_opt.ordering.polish`) for the second part of the search time."""
+
+POLISH_SHARE = 0.5
+"""Part of the search time the polish gets (OR-Tools the rest, first). Measured at 10 s on the
+random 1,000-task open path: OR-Tools alone 23,746; OR-Tools 10/30/50/70% then polish 23,138,
+23,166, 23,133, 23,170 (LKH-3 23,002); kroA200 (10 s) and pr439 (30 s) reach 29,368 and 107,289
+at both 30% and 50% (optima 29,368, 107,217)."""
+
+POLISH_ITERATIONS_PER_SOLUTION = 10
+"""With ``solution_limit`` (repeatable runs) the polish tries this many kicks per solution of
+the limit instead of running to the deadline."""
 
 WHOLE_ROUTE_SHARE = 0.1
 """Measured on TSPLIB rat99, pr144, eil101, bier127, kroA100, ch150 at 10 s: giving the whole-route
@@ -121,6 +137,7 @@ def routing(
     incumbent: Incumbent | None = None,
     solution_limit: int | None = None,
     bound: bool = True,
+    polish: bool = True,
 ) -> OrderResult:
     """Near-shortest order of the tasks by the OR-Tools routing solver.
 
@@ -148,6 +165,12 @@ def routing(
         by time). The time limit then does not cut the region search short.
     bound
         Compute a Held-Karp lower bound for the result (see :mod:`mdpp_opt.ordering.lower_bound`).
+    polish
+        On symmetric matrices of :data:`POLISH_MIN_NODES` nodes or more, give OR-Tools the first
+        half of the search time and improve its route for the other half
+        (:data:`POLISH_SHARE`) by iterated 2-opt / Or-opt (:mod:`mdpp_opt.ordering.polish`).
+        With ``solution_limit`` the polish is bounded by
+        ``POLISH_ITERATIONS_PER_SOLUTION * solution_limit`` kicks instead of by time.
 
     Returns
     -------
@@ -201,8 +224,18 @@ def routing(
             bound_seconds = min(bound_seconds, 0.25 * limit)
     reserved = bound_seconds if time_limit is not None else 0.0
     remaining = max(0.05, limit - reserved - (time.monotonic() - began))
+    polishing = polish and k >= POLISH_MIN_NODES and is_symmetric(matrix)
+    polish_deadline = time.monotonic() + remaining
+    if polishing:
+        remaining *= 1.0 - POLISH_SHARE
     params.time_limit.FromMilliseconds(int(remaining * 1000))
     search_deadline = time.monotonic() + remaining
+
+    def polished(sequence: tuple[int, ...]) -> tuple[int, ...]:
+        if not polishing or (incumbent is not None and incumbent.stop_requested):
+            return sequence
+        return _polish(matrix, sequence, polish_deadline, seed, solution_limit, incumbent)
+
     if regions and k < WHOLE_ROUTE_MAX_NODES:
         # Mid-sized routes: guided local search on the whole route is still quick per move, so
         # it gets the first part of the time and the region search refines its result.
@@ -268,7 +301,7 @@ def routing(
             raise SolverError(f"OR-Tools routing found no route (status {model.status()})")
         # Stopped, or out of time before the first route (Christofides alone outlasts a short
         # limit on thousands of nodes): the greedy route is still a valid answer.
-        sequence = _nearest_neighbour(matrix, start, end)
+        sequence = polished(_nearest_neighbour(matrix, start, end))
         result = OrderResult(sequence, sequence_length(matrix, sequence), FEASIBLE)
         if incumbent is not None:
             incumbent.offer(result)
@@ -278,6 +311,7 @@ def routing(
         sequence = _improve_by_regions(
             matrix, integers, sequence, search_deadline, seed, solution_limit, incumbent
         )
+    sequence = polished(sequence)
     length = sequence_length(matrix, sequence)
     lower: float | None = None
     stopped = incumbent is not None and incumbent.stop_requested
@@ -296,6 +330,35 @@ def routing(
     if incumbent is not None:
         incumbent.offer(result)
     return result
+
+
+def _polish(
+    matrix: np.ndarray,
+    sequence: tuple[int, ...],
+    deadline: float,
+    seed: int,
+    solution_limit: int | None,
+    incumbent: Incumbent | None,
+) -> tuple[int, ...]:
+    """Run :func:`~mdpp_opt.ordering.polish.polish` on the OR-Tools route until ``deadline``
+    (or, with ``solution_limit``, for a fixed number of kicks), offering improvements."""
+
+    def offer(route: tuple[int, ...], length: float) -> None:
+        if incumbent is not None:
+            incumbent.offer(OrderResult(route, length, FEASIBLE))
+
+    return polish_route(
+        matrix,
+        sequence,
+        deadline=math.inf if solution_limit is not None else deadline,
+        seed=seed,
+        max_iterations=None
+        if solution_limit is None
+        else POLISH_ITERATIONS_PER_SOLUTION * int(solution_limit),
+        should_stop=(lambda: incumbent.stop_requested) if incumbent is not None else None,
+        on_improvement=offer,
+        offer_interval=_OFFER_INTERVAL,
+    )
 
 
 def _nearest_neighbour(matrix: np.ndarray, start: int, end: int) -> tuple[int, ...]:
