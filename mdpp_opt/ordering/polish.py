@@ -37,7 +37,11 @@ _EPS = 1e-10
 
 
 def is_symmetric(matrix: np.ndarray) -> bool:
-    return bool(np.allclose(matrix, matrix.T))
+    """``np.allclose(matrix, matrix.T)``, by blocks of rows (no full-size temporaries)."""
+    n = len(matrix)
+    return all(
+        np.allclose(matrix[lo : lo + 512], matrix[:, lo : lo + 512].T) for lo in range(0, n, 512)
+    )
 
 
 def polish(
@@ -50,6 +54,7 @@ def polish(
     should_stop: Callable[[], bool] | None = None,
     on_improvement: Callable[[tuple[int, ...], float], None] | None = None,
     offer_interval: float = 0.25,
+    symmetric: bool | None = None,
 ) -> tuple[int, ...]:
     """Shorten ``sequence`` by iterated local search until ``deadline`` or ``max_iterations``.
 
@@ -69,6 +74,8 @@ def polish(
         Polled every iteration; ``True`` ends the search with the best route so far.
     on_improvement
         Called with a better route and its length, at most every ``offer_interval`` seconds.
+    symmetric
+        Whether ``matrix`` is symmetric, when the caller has checked (``None``: check here).
 
     Returns
     -------
@@ -80,7 +87,7 @@ def polish(
     closed = len(original) > 1 and original[0] == original[-1]
     cycle = list(original[:-1]) if closed else list(original)
     n = len(cycle)
-    if n < 8 or not is_symmetric(matrix):
+    if n < 8 or not (is_symmetric(matrix) if symmetric is None else symmetric):
         return original
     start, end = original[0], original[-1]
     fixed = None if closed else (start, end)

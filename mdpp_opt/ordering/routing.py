@@ -2,10 +2,11 @@
 
 The engine for long task lists (hundreds to thousands of tasks). It finds a good first route,
 then improves it by guided local search on the whole route (short routes) or region by region
-(:mod:`mdpp_opt.ordering.routing_lns`, long routes) until the time or solution limit; it proves
-nothing by itself, so its result is ``"feasible"`` with a Held-Karp ``lower_bound`` that
-certifies the gap (``"optimal"`` only when that bound meets the length). See
-``models/routing.md``.
+(:mod:`mdpp_opt.ordering.routing_lns`, long routes); from 50 nodes on (symmetric costs) the
+second half of the time goes to an iterated 2-opt / Or-opt polish of that route
+(:mod:`mdpp_opt.ordering.polish`). It proves nothing by itself, so its result is
+``"feasible"`` with a Held-Karp ``lower_bound`` that certifies the gap (``"optimal"`` only when
+that bound meets the length). See ``models/routing.md``.
 """
 
 from __future__ import annotations
@@ -183,7 +184,8 @@ def routing(
     mandatory node, arc costs ``rint(f_ij * scale)`` registered with ``RegisterTransitMatrix``;
     first solution by path-cheapest-arc, then guided local search; from :data:`LNS_MIN_NODES`
     nodes on (symmetric costs) a Christofides first route improved region by region
-    (:mod:`mdpp_opt.ordering.routing_lns`). The reported length is the sum
+    (:mod:`mdpp_opt.ordering.routing_lns`); then, with ``polish``, the route polish. The
+    reported length is the sum
     of the float costs along the route, not the scaled integers.
     """
     matrix = check_problem(cost, start, end)
@@ -223,8 +225,9 @@ def routing(
         if time_limit is not None:
             bound_seconds = min(bound_seconds, 0.25 * limit)
     reserved = bound_seconds if time_limit is not None else 0.0
-    remaining = max(0.05, limit - reserved - (time.monotonic() - began))
+    # The symmetry check takes a while on thousands of nodes: before the clock is read.
     polishing = polish and k >= POLISH_MIN_NODES and is_symmetric(matrix)
+    remaining = max(0.05, limit - reserved - (time.monotonic() - began))
     polish_deadline = time.monotonic() + remaining
     if polishing:
         remaining *= 1.0 - POLISH_SHARE
@@ -358,6 +361,7 @@ def _polish(
         should_stop=(lambda: incumbent.stop_requested) if incumbent is not None else None,
         on_improvement=offer,
         offer_interval=_OFFER_INTERVAL,
+        symmetric=True,
     )
 
 
