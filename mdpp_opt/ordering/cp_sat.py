@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import threading
 import time
 
 import numpy as np
@@ -19,6 +18,7 @@ from mdpp_opt.ordering.base import (
     sequence_length,
     trivial_result,
 )
+from mdpp_opt.ordering.worker import run_cancellable
 
 COST_RESOLUTION = 100_000_000
 """A non-integer matrix is scaled so that its longest arc is this many integer units."""
@@ -28,8 +28,6 @@ DEFAULT_TIME_LIMIT = 60.0
 
 NUM_WORKERS = 8
 """CP-SAT portfolio size (see ``models/cp_sat.md`` for the measurement on 2 cores)."""
-
-_POLL_SECONDS = 0.05
 
 MAX_NODES = 500
 """Above this many nodes cp-sat refuses: the model holds one literal per arc (``k^2``), about
@@ -266,28 +264,9 @@ def _solve_interruptibly(
     Without an incumbent too: a KeyboardInterrupt raised here while waiting stops the search
     and waits for the worker before it propagates, so no search outlives the caller.
     """
-    outcome: list[int] = []
-    failure: list[BaseException] = []
-
-    def work() -> None:
-        try:
-            outcome.append(solver.solve(model, recorder))
-        except BaseException as exc:  # re-raised in the caller's thread
-            failure.append(exc)
-
-    worker = threading.Thread(target=work, name="mdpp-cp-sat", daemon=True)
-    worker.start()
-    stopped = False
-    try:
-        while worker.is_alive():
-            worker.join(_POLL_SECONDS)
-            if not stopped and incumbent is not None and incumbent.stop_requested:
-                solver.stop_search()
-                stopped = True
-    except BaseException:
-        solver.stop_search()
-        worker.join()
-        raise
-    if failure:
-        raise failure[0]
-    return outcome[0]
+    return run_cancellable(
+        lambda: solver.solve(model, recorder),
+        solver.stop_search,
+        lambda: incumbent is not None and incumbent.stop_requested,
+        "mdpp-cp-sat",
+    )

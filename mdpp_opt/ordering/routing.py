@@ -12,7 +12,6 @@ that bound meets the length). See ``models/routing.md``.
 from __future__ import annotations
 
 import math
-import threading
 import time
 
 import numpy as np
@@ -30,6 +29,7 @@ from mdpp_opt.ordering.base import (
 )
 from mdpp_opt.ordering.polish import is_symmetric
 from mdpp_opt.ordering.polish import polish as polish_route
+from mdpp_opt.ordering.worker import run_cancellable
 
 COST_RESOLUTION = 10_000_000
 """The longest arc becomes this many integer units (see :func:`integer_costs`)."""
@@ -74,8 +74,6 @@ def region_size(k: int) -> int:
     return int(min(REGION_SIZE, max(25, k // 4)))
 
 
-# How often the waiting thread looks at the stop request while the search runs in the worker.
-_POLL_SECONDS = 0.05
 # Solutions of guided local search per region when the search must be repeatable.
 _SUB_SOLUTIONS = 15
 # Least time between two extractions of the full route inside the solution callback: reading k
@@ -461,28 +459,9 @@ def _solve_interruptibly(
     waits for the worker before propagating. In the searching thread it would land inside an
     OR-Tools callback and be lost.
     """
-    outcome: list[pywrapcp.Assignment | None] = [None]
-    failure: list[BaseException] = []
-
-    def work() -> None:
-        try:
-            outcome[0] = model.SolveWithParameters(params)
-        except BaseException as exc:  # re-raised in the caller's thread
-            failure.append(exc)
-
-    worker = threading.Thread(target=work, name="mdpp-routing", daemon=True)
-    worker.start()
-    cancelled = False
-    try:
-        while worker.is_alive():
-            worker.join(_POLL_SECONDS)
-            if not cancelled and incumbent is not None and incumbent.stop_requested and found[0]:
-                model.CancelSearch()
-                cancelled = True
-    except BaseException:
-        model.CancelSearch()
-        worker.join()
-        raise
-    if failure:
-        raise failure[0]
-    return outcome[0]
+    return run_cancellable(
+        lambda: model.SolveWithParameters(params),
+        model.CancelSearch,
+        lambda: incumbent is not None and incumbent.stop_requested and found[0],
+        "mdpp-routing",
+    )
