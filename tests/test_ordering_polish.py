@@ -108,3 +108,25 @@ def test_routing_with_polish_beats_routing_alone() -> None:
     polished = routing(cost, start, end, time_limit=2, bound=False)
     assert_valid(cost, start, end, polished.sequence)
     assert polished.length <= plain.length * 1.001
+
+
+@pytest.mark.parametrize("closed", [False, True])
+def test_chain_moves_shorten_routes_that_2opt_and_or_opt_leave(
+    closed: bool, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import mdpp_opt.ordering.polish as polish_module
+
+    gains = 0
+    for seed in range(6):
+        cost, start, end = problem(20 + seed, 120, closed)
+        route = random_route(120, start, end, seed)
+        with monkeypatch.context() as patch:
+            patch.setattr(polish_module, "CHAIN_DEPTH", 0)  # 2-opt and Or-opt only
+            plain = polish(cost, route, max_iterations=0)
+        chained = polish(cost, plain, max_iterations=0)  # one local search, chains on
+        assert_valid(cost, start, end, chained)
+        assert sequence_length(cost, chained) <= sequence_length(cost, plain) + 1e-9
+        gains += sequence_length(cost, chained) < sequence_length(cost, plain) - 1e-9
+    # A 2-opt / Or-opt local optimum of 120 random points almost always has improving
+    # Lin-Kernighan chains left.
+    assert gains >= 4

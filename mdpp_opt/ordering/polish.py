@@ -26,9 +26,22 @@ NEIGHBOURS = 8
 SEGMENT_MAX = 3
 """Longest segment Or-opt moves."""
 
+CHAIN_DEPTH = 5
+"""Most 2-opt steps in one Lin-Kernighan chain (:meth:`_Search._try_chain`)."""
+
+CHAIN_BREADTH = 3
+"""First-step alternatives a Lin-Kernighan chain tries before it gives up on a node."""
+
 KICK_SPAN = 30
-"""Most positions in each of the two segments a double-bridge kick swaps (kept local, so the
-repair by local search stays local too)."""
+"""Most positions in each of the two segments a double-bridge kick swaps above
+:data:`GLOBAL_KICK_MAX_NODES` nodes (kept local, so the repair by local search stays local and
+cheap)."""
+
+GLOBAL_KICK_MAX_NODES = 1000
+"""Up to this many nodes a kick's segments may be up to a third of the route each. Local kicks
+cannot undo a bad order of far-apart clusters: TSPLIB pr144 polished from a nearest-neighbour
+route for 5 s stayed 3.3% above the optimum with them, 0.03-0.4% with these (2 seeds of 3); on
+the random 1,000-task path both measured alike within noise."""
 
 LIST_MAX_NODES = 2500
 """Up to this many nodes the matrix is copied into Python lists (fastest to read)."""
@@ -116,7 +129,7 @@ def polish(
 
     report()
     iteration = 0
-    span = max(1, min(KICK_SPAN, (n - 2) // 3))
+    span = max(1, (n - 2) // 3 if n <= GLOBAL_KICK_MAX_NODES else min(KICK_SPAN, (n - 2) // 3))
     while max_iterations is None or iteration < max_iterations:
         if stopping():
             break
@@ -186,6 +199,8 @@ class _Search:
             self.pos[v] = i
         self.fixed = fixed
         self.current = self.length()
+        self.journal: list[tuple[int, int]] | None = None
+        """Reversals done since a tentative move began (``None``: not recording)."""
 
     # -- helpers -------------------------------------------------------------------------------
     def length(self) -> float:
@@ -211,6 +226,13 @@ class _Search:
             length = n - length
         if length < 2:
             return
+        if self.journal is not None:
+            self.journal.append((i, j))
+        self._reverse_positions(i, j, length)
+
+    def _reverse_positions(self, i: int, j: int, length: int) -> None:
+        """Reverse positions ``i .. j`` (forward, wrapping; ``length`` of them) in place."""
+        n = self.n
         tour, pos = self.tour, self.pos
         if i <= j:
             tour[i : j + 1] = tour[i : j + 1][::-1]
@@ -255,7 +277,86 @@ class _Search:
                         queue.append(v)
 
     def _improve(self, a: int) -> tuple[int, ...] | None:
-        return self._try_two_opt(a) or self._try_or_opt(a)
+        return self._try_two_opt(a) or self._try_or_opt(a) or self._try_chain(a)
+
+    def _try_chain(self, t1: int) -> tuple[int, ...] | None:
+        """A Lin-Kernighan chain of up to :data:`CHAIN_DEPTH` 2-opt moves with ``t1`` fixed.
+
+        Remove ``t1 - t2``; join ``t2`` to a near ``t3`` and remove the arc from ``t3`` to the
+        neighbour ``t4`` on the side that keeps one cycle when ``t4`` closes to ``t1``. If
+        closing ``t4 - t1`` shortens the route, keep it; else, while the running gain (removed
+        minus added, without the closing arc) stays positive, go on from ``t2 := t4``. At the
+        first step the :data:`CHAIN_BREADTH` best ``t3`` are tried in turn, later only the
+        best. A chain that never closes with a gain is undone.
+        """
+        d, near = self.d, self.near
+        for forward in (True, False):
+            first_t2 = self.succ(t1) if forward else self.pred(t1)
+            if not self.removable(t1, first_t2):
+                continue
+            for choice in range(CHAIN_BREADTH):
+                touched = self._chain_from(t1, first_t2, choice, d, near)
+                if touched:
+                    return touched
+                if touched is None:  # fewer first steps than ``choice``
+                    break
+        return None
+
+    def _chain_from(
+        self, t1: int, t2: int, choice: int, d: list, near: list[list[int]]
+    ) -> tuple[int, ...] | None:
+        """One chain whose first step takes the ``choice``-th best ``t3``.
+
+        Returns the end nodes of the changed arcs if the route got shorter, ``()`` if the
+        chain was undone, ``None`` if there is no ``choice``-th first step.
+        """
+        self.journal = journal = []
+        gain = d[t1][t2]
+        added: set[tuple[int, int]] = set()
+        touched = [t1, t2]
+        for depth in range(CHAIN_DEPTH):
+            forward = self.succ(t1) == t2
+            candidates = []
+            for t3 in near[t2]:
+                g1 = gain - d[t2][t3]
+                if g1 <= _EPS:
+                    break
+                if t3 == t1:
+                    continue
+                t4 = self.pred(t3) if forward else self.succ(t3)
+                if t4 in (t1, t2) or not self.removable(t3, t4):
+                    continue
+                if (min(t3, t4), max(t3, t4)) in added:
+                    continue
+                candidates.append((g1 + d[t3][t4], t3, t4))
+            if depth == 0:
+                if choice >= len(candidates):
+                    self.journal = None
+                    return None
+                candidates.sort(reverse=True)
+                _, t3, t4 = candidates[choice]
+            elif not candidates:
+                break
+            else:
+                _, t3, t4 = max(candidates)
+            if forward:
+                self.two_opt(t1, t2, t4, t3)
+            else:
+                self.two_opt(t2, t1, t3, t4)
+            added.add((min(t2, t3), max(t2, t3)))
+            gain += d[t3][t4] - d[t2][t3]
+            touched += (t3, t4)
+            closed_gain = gain - d[t4][t1]
+            if closed_gain > _EPS:
+                self.journal = None
+                self.current -= closed_gain
+                return tuple(touched)
+            t2 = t4
+        self.journal = None
+        n = self.n
+        for i, j in reversed(journal):
+            self._reverse_positions(i, j, (j - i) % n + 1)
+        return ()
 
     def _try_two_opt(self, a: int) -> tuple[int, ...] | None:
         d, near = self.d, self.near
