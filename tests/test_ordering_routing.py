@@ -84,8 +84,10 @@ def test_region_search_on_long_route(closed: bool) -> None:
     from mdpp_opt.ordering import routing as routing_solver
 
     cost, start, end = problem(8, 160, closed)
-    first = routing_solver(cost, start, end, time_limit=30, solution_limit=1, bound=False)
-    result = routing_solver(cost, start, end, time_limit=1.5, bound=False)
+    first = routing_solver(
+        cost, start, end, time_limit=30, solution_limit=1, bound=False, polish=False
+    )
+    result = routing_solver(cost, start, end, time_limit=1.5, bound=False, polish=False)
     assert_valid(cost, start, end, result.sequence)
     assert result.length < first.length  # the regions improved the Christofides route
     again = [

@@ -47,6 +47,13 @@ ROUTING_SHARE_LARGE = 0.5
 than routing's (random 80 nodes, 10 s: CP-SAT from a 1 s hint 7,215, routing alone 7,095), so
 routing gets half and CP-SAT the rest, for its bound and any improvement."""
 
+PROOF_RARE_NODES = 110
+"""Above this many nodes CP-SAT proved none of the TSPLIB instances (<= 200 nodes) in the 5 s it
+had at 10 s (the largest it proved were rd100, eil101, lin105 and pr107), so routing gets
+:data:`ROUTING_SHARE_RARE` of the time to find the optimum, and CP-SAT the rest for its bound."""
+
+ROUTING_SHARE_RARE = 0.8
+
 
 def auto(
     cost: np.ndarray,
@@ -74,9 +81,9 @@ def auto(
     ``t`` tasks, ``k`` nodes:
 
     - ``t <= 6``: ``enumerate``; ``t <= 17``: ``held-karp`` (both exact, well under a second);
-    - ``k <= 200``: ``routing`` for a tenth of the time (half above 80 nodes), then ``cp-sat``
-      hinted with that route for the rest: ``"optimal"`` when CP-SAT proves it, else the better
-      route with the better bound;
+    - ``k <= 200``: ``routing`` for a tenth of the time (half above 80 nodes, 80% above 110),
+      then ``cp-sat`` hinted with that route for the rest: ``"optimal"`` when CP-SAT proves
+      it, else the better route with the better bound;
     - larger: ``routing`` (with its Held-Karp lower bound).
     """
     matrix = check_problem(cost, start, end)
@@ -105,7 +112,7 @@ def auto(
         matrix,
         start,
         end,
-        time_limit=(ROUTING_SHARE if k <= PROOF_LIKELY_NODES else ROUTING_SHARE_LARGE) * limit,
+        time_limit=routing_share(k) * limit,
         seed=seed,
         incumbent=incumbent,
         bound=False,
@@ -128,6 +135,13 @@ def auto(
         OrderResult(routed.sequence, routed.length, FEASIBLE, lower_bound=proved.lower_bound),
         "routing",
     )
+
+
+def routing_share(k: int) -> float:
+    """Part of the time limit ``auto`` gives routing before CP-SAT, for ``k`` nodes."""
+    if k <= PROOF_LIKELY_NODES:
+        return ROUTING_SHARE
+    return ROUTING_SHARE_LARGE if k <= PROOF_RARE_NODES else ROUTING_SHARE_RARE
 
 
 def _named(result: OrderResult, solver: str) -> OrderResult:

@@ -20,8 +20,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-NEIGHBOURS = 8
-"""Candidate nodes per node for 2-opt and Or-opt (the nearest by cost)."""
+from mdpp_opt.ordering.candidates import candidate_lists
 
 SEGMENT_MAX = 3
 """Longest segment Or-opt moves."""
@@ -184,15 +183,7 @@ class _Search:
         # Python lists read fastest one element at a time; beyond a few thousand nodes the
         # full list of lists would take too much memory, and numpy rows serve instead.
         self.d = matrix.tolist() if n <= LIST_MAX_NODES else list(matrix)
-        k = min(NEIGHBOURS, n - 1)
-        near = np.empty((n, k), dtype=np.intp)
-        for lo in range(0, n, 512):  # in blocks: no second n x n array
-            rows = matrix[lo : lo + 512].copy()
-            rows[np.arange(len(rows)), np.arange(lo, lo + len(rows))] = np.inf
-            part = np.argpartition(rows, k - 1, axis=1)[:, :k]
-            order = np.argsort(np.take_along_axis(rows, part, axis=1), axis=1)
-            near[lo : lo + 512] = np.take_along_axis(part, order, axis=1)
-        self.near = near.tolist()
+        self.near = candidate_lists(matrix)
         self.tour = list(cycle)
         self.pos = [0] * n
         for i, v in enumerate(cycle):

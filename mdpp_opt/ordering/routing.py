@@ -27,6 +27,7 @@ from mdpp_opt.ordering.base import (
     sequence_length,
     trivial_result,
 )
+from mdpp_opt.ordering.merge import merge_routes
 from mdpp_opt.ordering.polish import is_symmetric
 from mdpp_opt.ordering.polish import polish as polish_route
 from mdpp_opt.ordering.worker import run_cancellable
@@ -60,9 +61,33 @@ POLISH_ITERATIONS_PER_SOLUTION = 10
 """With ``solution_limit`` (repeatable runs) the polish tries this many kicks per solution of
 the limit instead of running to the deadline."""
 
+MERGE_RUNS = 4
+"""Most polish runs merged into one route (:mod:`mdpp_opt.ordering.merge`; see
+``models/routing.md``)."""
+
+RUN_SECONDS_PER_NODE = 0.005
+"""Least polish time one of several merged runs gets, per node (1 s at 200 nodes, where one
+run makes about 1,000 kicks per second; a run from a random order first needs its local search,
+0.04 s at 200 nodes and 0.6 s at 1,000)."""
+
+MERGE_SHARE = 0.05
+"""Part of the polish time kept for the merge (which usually needs far less)."""
+
 WHOLE_ROUTE_SHARE = 0.1
 """Measured on TSPLIB rat99, pr144, eil101, bier127, kroA100, ch150 at 10 s: giving the whole-route
 search half the time left 0.9-6.9% gaps; a tenth, with smaller regions, 0.1-2.7%."""
+
+
+def merge_runs(k: int, seconds: float, bounded: bool) -> int:
+    """How many polish runs to merge for ``k`` nodes and ``seconds`` of polish time.
+
+    As many as get :data:`RUN_SECONDS_PER_NODE` ``* k`` seconds each, at most
+    :data:`MERGE_RUNS`; with a kick budget instead of a deadline (``bounded``), always
+    :data:`MERGE_RUNS` (the budget is split between them).
+    """
+    if bounded:
+        return MERGE_RUNS
+    return int(max(1, min(MERGE_RUNS, seconds // (RUN_SECONDS_PER_NODE * k))))
 
 
 def region_size(k: int) -> int:
@@ -341,26 +366,62 @@ def _polish(
     solution_limit: int | None,
     incumbent: Incumbent | None,
 ) -> tuple[int, ...]:
-    """Run :func:`~mdpp_opt.ordering.polish.polish` on the OR-Tools route until ``deadline``
-    (or, with ``solution_limit``, for a fixed number of kicks), offering improvements."""
+    """Polish the OR-Tools route until ``deadline`` (or, with ``solution_limit``, for a fixed
+    number of kicks), offering improvements.
+
+    When there is time for several (:func:`merge_runs`), the time is split between polish
+    runs, the first from ``sequence`` and the others from random orders, whose routes are then
+    merged (:func:`~mdpp_opt.ordering.merge.merge_routes`); otherwise one run takes it all.
+    """
+    should_stop = (lambda: incumbent.stop_requested) if incumbent is not None else None
+    k = matrix.shape[0]
+    runs = merge_runs(k, deadline - time.monotonic(), solution_limit is not None)
+    iterations = None
+    if solution_limit is not None:
+        iterations = max(1, POLISH_ITERATIONS_PER_SOLUTION * int(solution_limit) // runs)
 
     def offer(route: tuple[int, ...], length: float) -> None:
         if incumbent is not None:
             incumbent.offer(OrderResult(route, length, FEASIBLE))
 
-    return polish_route(
+    def run(route: tuple[int, ...], until: float, run_seed: int) -> tuple[int, ...]:
+        return polish_route(
+            matrix,
+            route,
+            deadline=math.inf if solution_limit is not None else until,
+            seed=run_seed,
+            max_iterations=iterations,
+            should_stop=should_stop,
+            on_improvement=offer,
+            offer_interval=_OFFER_INTERVAL,
+            symmetric=True,
+        )
+
+    if runs == 1:
+        return run(sequence, deadline, seed)
+    began = time.monotonic()
+    merge_seconds = MERGE_SHARE * max(0.0, deadline - began)
+    slice_seconds = (deadline - merge_seconds - began) / runs
+    rng = np.random.default_rng(seed)
+    start, end = sequence[0], sequence[-1]
+    tasks = np.asarray(sequence[1:-1], dtype=np.intp)
+    routes = [run(sequence, began + slice_seconds, seed)]
+    for r in range(1, runs):
+        if should_stop is not None and should_stop():
+            break
+        shuffled = (start, *map(int, rng.permutation(tasks)), end)
+        routes.append(run(shuffled, began + (r + 1) * slice_seconds, seed + r))
+    if should_stop is not None and should_stop():
+        return min(routes, key=lambda route: sequence_length(matrix, route))
+    merged = merge_routes(
         matrix,
-        sequence,
-        deadline=math.inf if solution_limit is not None else deadline,
+        routes,
+        time_limit=max(0.05, deadline - time.monotonic()),
         seed=seed,
-        max_iterations=None
-        if solution_limit is None
-        else POLISH_ITERATIONS_PER_SOLUTION * int(solution_limit),
-        should_stop=(lambda: incumbent.stop_requested) if incumbent is not None else None,
-        on_improvement=offer,
-        offer_interval=_OFFER_INTERVAL,
-        symmetric=True,
+        should_stop=should_stop,
     )
+    offer(merged, sequence_length(matrix, merged))
+    return merged
 
 
 def _nearest_neighbour(matrix: np.ndarray, start: int, end: int) -> tuple[int, ...]:

@@ -1,0 +1,73 @@
+"""Tour merging: the best route over the union of a few routes' arcs."""
+
+from __future__ import annotations
+
+import pytest
+
+from mdpp_opt.ordering.base import sequence_length
+from mdpp_opt.ordering.held_karp import held_karp
+from mdpp_opt.ordering.merge import merge_routes
+from mdpp_opt.ordering.polish import polish
+from tests.test_ordering_exact import assert_valid, problem
+from tests.test_ordering_polish import random_route
+
+
+def with_swap(route: tuple[int, ...], at: int) -> tuple[int, ...]:
+    """``route`` with the tasks at positions ``at`` and ``at + 1`` swapped."""
+    out = list(route)
+    out[at], out[at + 1] = out[at + 1], out[at]
+    return tuple(out)
+
+
+@pytest.mark.parametrize("closed", [False, True])
+@pytest.mark.parametrize("seed", range(3))
+def test_merge_of_two_damaged_copies_recovers_the_optimum(closed: bool, seed: int) -> None:
+    # Each copy of the optimal route is damaged in a different place; the union of their arcs
+    # holds every arc of the optimum, which the merge must find, shorter than both copies.
+    cost, start, end = problem(40 + seed, 14, closed)
+    optimum = held_karp(cost, start, end)
+    first, second = with_swap(optimum.sequence, 2), with_swap(optimum.sequence, 8)
+    assert min(sequence_length(cost, first), sequence_length(cost, second)) > optimum.length
+    merged = merge_routes(cost, [first, second], time_limit=10)
+    assert_valid(cost, start, end, merged)
+    assert sequence_length(cost, merged) == pytest.approx(optimum.length, rel=1e-9)
+
+
+@pytest.mark.parametrize("closed", [False, True])
+def test_merge_is_never_longer_than_the_best_route(closed: bool) -> None:
+    shorter = 0
+    for seed in range(4):
+        cost, start, end = problem(7 + seed, 120, closed)
+        # Plain local searches from random orders end in different local optima.
+        routes = [
+            polish(cost, random_route(120, start, end, r), seed=r, max_iterations=0)
+            for r in range(4)
+        ]
+        merged = merge_routes(cost, routes, time_limit=10)
+        assert_valid(cost, start, end, merged)
+        best = min(sequence_length(cost, route) for route in routes)
+        assert sequence_length(cost, merged) <= best + 1e-9
+        shorter += sequence_length(cost, merged) < best - 1e-9
+    # They differ in many places: the merge combines the better choices.
+    assert shorter >= 2
+
+
+def test_merge_of_one_route_returns_it() -> None:
+    cost, start, end = problem(3, 30, closed=False)
+    route = random_route(30, start, end, 1)
+    assert merge_routes(cost, [route], time_limit=1) == route
+
+
+def test_merge_stops_on_request() -> None:
+    cost, start, end = problem(5, 200, closed=False)
+    routes = [random_route(200, start, end, r) for r in range(6)]  # a dense union: slow
+    asked: list[bool] = []
+
+    def stop() -> bool:
+        asked.append(True)
+        return True
+
+    merged = merge_routes(cost, routes, time_limit=30, should_stop=stop)
+    assert asked  # polled while CP-SAT ran
+    assert_valid(cost, start, end, merged)
+    assert sequence_length(cost, merged) <= min(sequence_length(cost, r) for r in routes) + 1e-9
