@@ -280,71 +280,80 @@ class _Search:
         first step the :data:`CHAIN_BREADTH` best ``t3`` are tried in turn, later only the
         best. A chain that never closes with a gain is undone.
         """
-        d, near = self.d, self.near
+        d = self.d
         for forward in (True, False):
-            first_t2 = self.succ(t1) if forward else self.pred(t1)
-            if not self.removable(t1, first_t2):
+            t2 = self.succ(t1) if forward else self.pred(t1)
+            if not self.removable(t1, t2):
                 continue
-            for choice in range(CHAIN_BREADTH):
-                touched = self._chain_from(t1, first_t2, choice, d, near)
+            firsts = self._chain_steps(t1, t2, d[t1][t2], set())
+            firsts.sort(reverse=True)
+            for _, t3, t4 in firsts[:CHAIN_BREADTH]:
+                touched = self._chain_from(t1, t2, t3, t4)
                 if touched:
                     return touched
-                if touched is None:  # fewer first steps than ``choice``
-                    break
         return None
 
-    def _chain_from(
-        self, t1: int, t2: int, choice: int, d: list, near: list[list[int]]
-    ) -> tuple[int, ...] | None:
-        """One chain whose first step takes the ``choice``-th best ``t3``.
+    def _chain_steps(
+        self, t1: int, t2: int, gain: float, added: set[int]
+    ) -> list[tuple[float, int, int]]:
+        """Next steps ``(gain after removing t3 - t4, t3, t4)`` of a chain at ``t1 .. t2``;
+        ``added`` holds ``a * n + b`` for the arcs ``a - b`` (both ways) the chain added."""
+        d, tour, pos, n = self.d, self.tour, self.pos, self.n
+        fa, fb = self.fixed if self.fixed is not None else (-1, -1)
+        forward = tour[(pos[t1] + 1) % n] == t2
+        d2 = d[t2]
+        steps = []
+        for t3 in self.near[t2]:
+            g1 = gain - d2[t3]
+            if g1 <= _EPS:
+                break
+            if t3 == t1:
+                continue
+            t4 = tour[pos[t3] - 1] if forward else tour[(pos[t3] + 1) % n]
+            if t4 in (t1, t2) or (t3 == fa and t4 == fb) or (t3 == fb and t4 == fa):
+                continue  # the fixed arc stays
+            if t3 * n + t4 in added:
+                continue  # never remove an arc the chain added
+            steps.append((g1 + d[t3][t4], t3, t4))
+        return steps
 
-        Returns the end nodes of the changed arcs if the route got shorter, ``()`` if the
-        chain was undone, ``None`` if there is no ``choice``-th first step.
+    def _chain_from(self, t1: int, t2: int, t3: int, t4: int) -> tuple[int, ...]:
+        """Follow a chain whose first step is ``t2 - t3``, ``t3 - t4`` removed.
+
+        Returns the end nodes of the changed arcs if the route got shorter, else ``()`` (the
+        chain undone). A step is only applied when the chain closes with a gain there or goes
+        on from it.
         """
+        d = self.d
         self.journal = journal = []
         gain = d[t1][t2]
-        added: set[tuple[int, int]] = set()
+        added: set[int] = set()
+        n = self.n
         touched = [t1, t2]
-        for depth in range(CHAIN_DEPTH):
-            forward = self.succ(t1) == t2
-            candidates = []
-            for t3 in near[t2]:
-                g1 = gain - d[t2][t3]
-                if g1 <= _EPS:
-                    break
-                if t3 == t1:
-                    continue
-                t4 = self.pred(t3) if forward else self.succ(t3)
-                if t4 in (t1, t2) or not self.removable(t3, t4):
-                    continue
-                if (min(t3, t4), max(t3, t4)) in added:
-                    continue
-                candidates.append((g1 + d[t3][t4], t3, t4))
-            if depth == 0:
-                if choice >= len(candidates):
-                    self.journal = None
-                    return None
-                candidates.sort(reverse=True)
-                _, t3, t4 = candidates[choice]
-            elif not candidates:
-                break
-            else:
-                _, t3, t4 = max(candidates)
-            if forward:
-                self.two_opt(t1, t2, t4, t3)
-            else:
-                self.two_opt(t2, t1, t3, t4)
-            added.add((min(t2, t3), max(t2, t3)))
+        depth = 0
+        while True:
             gain += d[t3][t4] - d[t2][t3]
-            touched += (t3, t4)
             closed_gain = gain - d[t4][t1]
+            depth += 1
+            if closed_gain > _EPS or depth < CHAIN_DEPTH:
+                if self.succ(t1) == t2:
+                    self.two_opt(t1, t2, t4, t3)
+                else:
+                    self.two_opt(t2, t1, t3, t4)
+                touched += (t3, t4)
             if closed_gain > _EPS:
                 self.journal = None
                 self.current -= closed_gain
                 return tuple(touched)
+            if depth >= CHAIN_DEPTH:
+                break
+            added.update((t2 * n + t3, t3 * n + t2))
             t2 = t4
+            steps = self._chain_steps(t1, t2, gain, added)
+            if not steps:
+                break
+            _, t3, t4 = max(steps)
         self.journal = None
-        n = self.n
         for i, j in reversed(journal):
             self._reverse_positions(i, j, (j - i) % n + 1)
         return ()
