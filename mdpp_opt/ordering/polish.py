@@ -67,6 +67,7 @@ def polish(
     on_improvement: Callable[[tuple[int, ...], float], None] | None = None,
     offer_interval: float = 0.25,
     symmetric: bool | None = None,
+    candidates: list[list[int]] | None = None,
 ) -> tuple[int, ...]:
     """Shorten ``sequence`` by iterated local search until ``deadline`` or ``max_iterations``.
 
@@ -88,6 +89,9 @@ def polish(
         Called with a better route and its length, at most every ``offer_interval`` seconds.
     symmetric
         Whether ``matrix`` is symmetric, when the caller has checked (``None``: check here).
+    candidates
+        Every node's candidate list, nearest first, when the caller has them (``None``:
+        :func:`~mdpp_opt.ordering.candidates.candidate_lists`).
 
     Returns
     -------
@@ -103,7 +107,7 @@ def polish(
         return original
     start, end = original[0], original[-1]
     fixed = None if closed else (start, end)
-    search = _Search(matrix, cycle, fixed)
+    search = _Search(matrix, cycle, fixed, candidates)
     rng = np.random.default_rng(seed)
     original_length = _length(matrix, original)
 
@@ -175,7 +179,13 @@ def _route(cycle: list[int], start: int, end: int, closed: bool) -> tuple[int, .
 class _Search:
     """A cycle with position array, neighbour lists and don't-look bits."""
 
-    def __init__(self, matrix: np.ndarray, cycle: list[int], fixed: tuple[int, int] | None):
+    def __init__(
+        self,
+        matrix: np.ndarray,
+        cycle: list[int],
+        fixed: tuple[int, int] | None,
+        candidates: list[list[int]] | None = None,
+    ):
         # The cycle holds every node of the matrix once (the start of a closed tour once too).
         self.n = n = len(cycle)
         if sorted(cycle) != list(range(n)):
@@ -183,7 +193,7 @@ class _Search:
         # Python lists read fastest one element at a time; beyond a few thousand nodes the
         # full list of lists would take too much memory, and numpy rows serve instead.
         self.d = matrix.tolist() if n <= LIST_MAX_NODES else list(matrix)
-        self.near = candidate_lists(matrix)
+        self.near = candidate_lists(matrix) if candidates is None else candidates
         self.tour = list(cycle)
         self.pos = [0] * n
         for i, v in enumerate(cycle):

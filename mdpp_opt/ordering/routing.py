@@ -27,6 +27,7 @@ from mdpp_opt.ordering.base import (
     sequence_length,
     trivial_result,
 )
+from mdpp_opt.ordering.candidates import candidate_lists
 from mdpp_opt.ordering.merge import merge_routes
 from mdpp_opt.ordering.polish import is_symmetric
 from mdpp_opt.ordering.polish import polish as polish_route
@@ -384,6 +385,8 @@ def _polish(
         if incumbent is not None:
             incumbent.offer(OrderResult(route, length, FEASIBLE))
 
+    candidates = candidate_lists(matrix) if runs > 1 else None  # once for all the runs
+
     def run(route: tuple[int, ...], until: float, run_seed: int) -> tuple[int, ...]:
         return polish_route(
             matrix,
@@ -395,6 +398,7 @@ def _polish(
             on_improvement=offer,
             offer_interval=_OFFER_INTERVAL,
             symmetric=True,
+            candidates=candidates,
         )
 
     if runs == 1:
