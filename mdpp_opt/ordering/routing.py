@@ -58,6 +58,15 @@ random 1,000-task open path: OR-Tools alone 23,746; OR-Tools 10/30/50/70% then p
 23,166, 23,133, 23,170 (LKH-3 23,002); kroA200 (10 s) and pr439 (30 s) reach 29,368 and 107,289
 at both 30% and 50% (optima 29,368, 107,217)."""
 
+POLISH_SHARE_SMALL = 0.7
+"""The polish's part up to :data:`POLISH_SMALL_MAX_NODES` nodes, where OR-Tools' route is soon
+good and the merged polish runs need the time: TSPLIB d198 and rat195 under ``auto`` at 10 s,
+seeds 0-3, missed the optimum in 5 of 8 runs with half the time and in 3 of 8 with 70% (d198
+reached it with 2.5 s per polish run, not with 1 s). On 1,000 and 5,000 nodes 50% and 70%
+measured alike within noise (23,111 / 23,160 and 51,194 / 51,145)."""
+
+POLISH_SMALL_MAX_NODES = 200
+
 POLISH_ITERATIONS_PER_SOLUTION = 10
 """With ``solution_limit`` (repeatable runs) the polish tries this many kicks per solution of
 the limit instead of running to the deadline."""
@@ -193,7 +202,8 @@ def routing(
     polish
         On symmetric matrices of :data:`POLISH_MIN_NODES` nodes or more, give OR-Tools the first
         half of the search time and improve its route for the other half
-        (:data:`POLISH_SHARE`) by iterated 2-opt / Or-opt (:mod:`mdpp_opt.ordering.polish`).
+        (:data:`POLISH_SHARE`, :data:`POLISH_SHARE_SMALL` up to 200 nodes) by iterated local
+        search (:mod:`mdpp_opt.ordering.polish`).
         With ``solution_limit`` the polish is bounded by
         ``POLISH_ITERATIONS_PER_SOLUTION * solution_limit`` kicks instead of by time.
 
@@ -254,7 +264,7 @@ def routing(
     remaining = max(0.05, limit - reserved - (time.monotonic() - began))
     polish_deadline = time.monotonic() + remaining
     if polishing:
-        remaining *= 1.0 - POLISH_SHARE
+        remaining *= 1.0 - (POLISH_SHARE_SMALL if k <= POLISH_SMALL_MAX_NODES else POLISH_SHARE)
     params.time_limit.FromMilliseconds(int(remaining * 1000))
     search_deadline = time.monotonic() + remaining
 
