@@ -135,7 +135,26 @@ def _thicken_ring(ring: tuple[Point, ...], radius: float) -> BaseGeometry:
     rectangles = shapely.polygons(
         np.stack([pts + normal, nxt + normal, nxt - normal, pts - normal], axis=1)
     )
-    return shapely.unary_union(np.concatenate([rectangles, _corner_fans(pts, unit_normal, radius)]))
+    pieces = np.concatenate([rectangles, _corner_fans(pts, unit_normal, radius)])
+    return _covering_union(shapely.unary_union(pieces), pieces)
+
+
+def _covering_union(region: BaseGeometry, pieces: np.ndarray) -> BaseGeometry:
+    """``region`` (the union of convex ``pieces``), with any piece GEOS dropped unioned back.
+
+    GEOS's cascaded union can lose a piece of many touching polygons: the fan at the sharp
+    corner of a triangle vanished from the union of its three rectangles and three fans, so a
+    path passed half the robot radius from that corner. A piece whose centroid (inside it, the
+    pieces being convex) is not in the region is unioned in again, at most three rounds.
+    """
+    centroids = shapely.get_coordinates(shapely.centroid(pieces))
+    for _ in range(3):
+        shapely.prepare(region)
+        missing = ~shapely.contains_xy(region, centroids[:, 0], centroids[:, 1])
+        if not missing.any():
+            break
+        region = shapely.union(region, shapely.unary_union(pieces[missing]))
+    return region
 
 
 def _corner_fans(pts: np.ndarray, unit_normal: np.ndarray, radius: float) -> np.ndarray:

@@ -151,3 +151,29 @@ def test_terminals_on_vertices_edges_and_the_boundary_are_allowed() -> None:
     box = ((0, 0), (10, 0), (10, 10), (0, 10))
     wedge = ((2, 0), (4, 0), (4, 4), (2, 2))
     build_free_space(_instance((0, 5), (10, 10), [(2, 2), (1, 0), (4, 4)], [wedge], box))
+
+
+def test_a_sharp_corner_keeps_its_fan_in_the_union() -> None:
+    # Found by hypothesis: GEOS's union of this triangle's rectangles and fans dropped the fan at
+    # its sharp corner near (0, 4.21), and the path from (0, 0) to (0, 5) passed 0.075 from it.
+    from mdpp_opt.distances import terminal_distances
+
+    triangle = (
+        (3.4405364788358543, 5.774074123704043),
+        (0.0011510012577549134, 4.2116560076225635),
+        (3.0739375199063907, 2.0142698686733946),
+    )
+    other = ((2.0, 0.0), (0.5000000000000002, 0.8660254037844387), (0.5, -0.8660254037844384))
+    instance = Instance(
+        name="sharp",
+        start=(0.0, 0.0),
+        end=(0.0, 5.0),
+        tasks=(),
+        obstacles=(triangle, other),
+        robot_radius=0.15,
+    )
+    free = build_free_space(instance)
+    matrix = terminal_distances(free, np.asarray(instance.terminals, dtype=float))
+    path = shapely.LineString(matrix.path(0, 1))
+    assert shapely.Polygon(triangle).distance(path) >= 0.15 * (1 - 1e-9)
+    assert shapely.Polygon(other).distance(path) >= 0.15 * (1 - 1e-9)
