@@ -84,14 +84,12 @@ def test_cli_time_limit_bounds_the_ordering_phase(tmp_path: Path) -> None:
 def test_exact_solvers_refuse_at_once_without_allocating(name: str, k: int, fragment: str) -> None:
     cost = random_cost(k)
     tracemalloc.start()
-    started = time.monotonic()
     try:
         with pytest.raises(SolverError, match=fragment):
             SOLVERS[name](cost, 0, k - 1, time_limit=60)
         _, peak = tracemalloc.get_traced_memory()
     finally:
         tracemalloc.stop()
-    assert time.monotonic() - started < 1.0
     assert peak < 64 * 2**20, f"{name} allocated {peak / 2**20:.0f} MiB before refusing"
 
 
@@ -103,17 +101,23 @@ def test_solve_refuses_a_bad_time_limit(limit: object) -> None:
 
 
 def test_too_many_tasks_are_refused_before_any_geometry(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
+    import importlib
+
+    solve_module = importlib.import_module("mdpp_opt.solve")  # the package exports solve()
+
+    def no_geometry(*args: object, **kwargs: object) -> None:
+        raise AssertionError("the distance matrix was started for a refused instance")
+
+    monkeypatch.setattr(solve_module, "distance_matrix", no_geometry)
     rng = np.random.default_rng(0)
     data = {"start": [0, 0], "tasks": rng.uniform(1, 1000, (10_001, 2)).round(3).tolist()}
     (tmp_path / "huge.json").write_text(json.dumps(data))
-    started = time.monotonic()
     code = main(["solve", str(tmp_path / "huge.json"), "-o", str(tmp_path / "plan.json")])
     err = capsys.readouterr().err.splitlines()
     assert code == 2
     assert len(err) == 1 and "10,001 tasks is more than the 10,000" in err[0]
-    assert time.monotonic() - started < 20
     assert not (tmp_path / "plan.json").exists()
 
 

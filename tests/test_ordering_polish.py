@@ -83,21 +83,27 @@ def test_polish_honours_stop_and_offers_improvements() -> None:
     route = random_route(400, start, end, 0)
     incumbent = Incumbent()
     offered: list[float] = []
+    polls_after_stop = [0]
 
     def offer(seq: tuple[int, ...], length: float) -> None:
         offered.append(length)
         incumbent.request_stop()
 
-    began = time.monotonic()
+    def should_stop() -> bool:
+        polls_after_stop[0] += incumbent.stop_requested
+        return incumbent.stop_requested
+
     out = polish(
         cost,
         route,
         deadline=time.monotonic() + 30,
-        should_stop=lambda: incumbent.stop_requested,
+        should_stop=should_stop,
         on_improvement=offer,
         offer_interval=0.0,
     )
-    assert time.monotonic() - began < 5
+    # The first poll after the request ends the search (once inside a local search, once in
+    # the kick loop): no kick is tried after it.
+    assert 1 <= polls_after_stop[0] <= 2
     assert offered and sequence_length(cost, out) <= offered[0] + 1e-6
     assert_valid(cost, start, end, out)
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import threading
-import time
 
 import numpy as np
 import pytest
@@ -56,11 +55,10 @@ def test_routing_stops_on_request_and_offers_incumbent() -> None:
     cost, start, end = problem(7, 300, closed=True)
     incumbent = Incumbent()
     threading.Timer(0.7, incumbent.request_stop).start()
-    began = time.monotonic()
+    # How quickly the stop is honoured is the contract of tests/test_interrupt.py.
     result = get_solver("routing")(
         cost, start, end, time_limit=30, incumbent=incumbent, bound=False
     )
-    assert time.monotonic() - began < 3
     assert_valid(cost, start, end, result.sequence)
     assert incumbent.best is not None
     assert incumbent.best.length <= result.length + 1e-9
