@@ -29,7 +29,7 @@ import numpy as np
 from mdpp_opt.ordering import get_solver
 from mdpp_opt.ordering.lower_bound import lower_bound
 from mdpp_opt.ordering.metric import metric_cost
-from mdpp_opt.readers.tsplib import read_tsplib
+from mdpp_opt.readers.tsplib import read_optima, read_tsplib
 
 TSPLIB = Path(__file__).resolve().parents[2] / "shared" / "tsplib"
 LARGE_TSPLIB = ("pr439", "rat575", "rat783")
@@ -55,12 +55,7 @@ def path_length(cost: np.ndarray, sequence: list[int] | tuple[int, ...]) -> floa
 
 
 def published() -> dict[str, int]:
-    optima = {}
-    for line in (TSPLIB / "solutions").read_text().splitlines():
-        if ":" in line:
-            name, value = line.split(":")
-            optima[name.strip()] = int(value.split()[0])
-    return optima
+    return read_optima((TSPLIB / "solutions").read_text())
 
 
 def tsplib_problem(name: str) -> tuple[np.ndarray, int, int]:

@@ -11,19 +11,14 @@ from mdpp_opt.errors import InstanceError
 from mdpp_opt.instance import Instance
 from mdpp_opt.ordering import OPTIMAL, get_solver
 from mdpp_opt.ordering.metric import metric_cost
-from mdpp_opt.readers.tsplib import read_tsplib
+from mdpp_opt.readers.tsplib import read_optima, read_tsplib
 
 TSPLIB = Path(__file__).resolve().parents[2] / "shared" / "tsplib"
 BAD = Path(__file__).parent / "data" / "tsplib"
 
 
 def published_optima() -> dict[str, int]:
-    optima = {}
-    for line in (TSPLIB / "solutions").read_text().splitlines():
-        if ":" in line:
-            name, value = line.split(":")
-            optima[name.strip()] = int(value.split()[0])
-    return optima
+    return read_optima((TSPLIB / "solutions").read_text())
 
 
 def ordering_cost(instance: Instance) -> np.ndarray:

@@ -131,6 +131,18 @@ def sequence_length(cost: np.ndarray, sequence: tuple[int, ...] | list[int]) -> 
     return float(cost[seq[:-1], seq[1:]].sum()) if len(seq) > 1 else 0.0
 
 
+def route_from_successors(
+    successor: dict[int, int], start: int, end: int, k: int
+) -> tuple[int, ...]:
+    """The route ``start .. end`` through ``k`` nodes that a circuit's ``successor`` map gives
+    (the closing arc ``end -> start`` not followed; a closed tour returns to ``start``)."""
+    sequence = [start]
+    for _ in range(k - (1 if start == end else 2)):
+        sequence.append(successor[sequence[-1]])
+    sequence.append(end)
+    return tuple(sequence)
+
+
 def trivial_result(cost: np.ndarray, start: int, end: int) -> OrderResult | None:
     """The answer when there are at most one task (no choice to make), else ``None``."""
     tasks = task_nodes(cost.shape[0], start, end)

@@ -15,6 +15,7 @@ from mdpp_opt.ordering.base import (
     Incumbent,
     OrderResult,
     check_problem,
+    route_from_successors,
     sequence_length,
     trivial_result,
 )
@@ -222,14 +223,8 @@ def cp_sat(
     solver.parameters.catch_sigint_signal = False
 
     def decode(chosen: list[tuple[int, int]], status: str) -> OrderResult:
-        successor = dict(chosen)
-        sequence = [start]
-        node = start
-        for _ in range(k - (1 if start == end else 2)):
-            node = successor[node]
-            sequence.append(node)
-        sequence.append(end)
-        return OrderResult(tuple(sequence), sequence_length(matrix, sequence), status)
+        sequence = route_from_successors(dict(chosen), start, end, k)
+        return OrderResult(sequence, sequence_length(matrix, sequence), status)
 
     recorder = _Recorder(arcs, decode, incumbent) if incumbent is not None else None
     status = _solve_interruptibly(solver, model, recorder, incumbent)

@@ -15,7 +15,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 from ortools.sat.python import cp_model
 
-from mdpp_opt.ordering.base import sequence_length
+from mdpp_opt.ordering.base import route_from_successors, sequence_length
 from mdpp_opt.ordering.cp_sat import integer_costs
 from mdpp_opt.ordering.worker import run_cancellable
 
@@ -52,7 +52,9 @@ def merge_routes(
         CP-SAT finds nothing better in time).
     """
     routes = [tuple(int(v) for v in route) for route in routes]
-    best = min(routes, key=lambda route: sequence_length(matrix, route))
+    lengths = [sequence_length(matrix, route) for route in routes]
+    best_length = min(lengths)
+    best = routes[lengths.index(best_length)]
     start, end = best[0], best[-1]
     if len(routes) < 2 or len(best) < 5:
         return best
@@ -90,10 +92,5 @@ def merge_routes(
     if status not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
         return best
     successor = {i: j for i, j, lit in arcs if solver.boolean_value(lit)}
-    merged = [start]
-    for _ in range(len(best) - 2):
-        merged.append(successor[merged[-1]])
-    merged.append(end)
-    if sequence_length(matrix, merged) < sequence_length(matrix, best):
-        return tuple(merged)
-    return best
+    merged = route_from_successors(successor, start, end, len(matrix))
+    return merged if sequence_length(matrix, merged) < best_length else best

@@ -1,4 +1,4 @@
-"""Polishing a route: iterated 2-opt / Or-opt local search on a symmetric matrix.
+"""Polishing a route: iterated 2-opt / Or-opt / Lin-Kernighan local search on a symmetric matrix.
 
 OR-Tools' local search pays ``O(k)`` per move on one long route; here a move costs ``O(1)`` to
 evaluate (neighbour lists, position array) and ``O(min(L, k - L))`` to apply (the shorter side

@@ -3,8 +3,9 @@
 The engine for long task lists (hundreds to thousands of tasks). It finds a good first route,
 then improves it by guided local search on the whole route (short routes) or region by region
 (:mod:`mdpp_opt.ordering.routing_lns`, long routes); from 50 nodes on (symmetric costs) the
-second half of the time goes to an iterated 2-opt / Or-opt polish of that route
-(:mod:`mdpp_opt.ordering.polish`). It proves nothing by itself, so its result is
+second half of the time (70% up to 200 nodes) goes to an iterated local search on that route
+(:mod:`mdpp_opt.ordering.polish`), in several runs merged into one
+(:mod:`mdpp_opt.ordering.merge`) when there is time. It proves nothing by itself, so its result is
 ``"feasible"`` with a Held-Karp ``lower_bound`` that certifies the gap (``"optimal"`` only when
 that bound meets the length). See ``models/routing.md``.
 """

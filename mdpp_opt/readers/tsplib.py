@@ -161,6 +161,16 @@ def read_tsplib(text: str, default_name: str) -> Instance:
     return Instance(name=name, start=coords[first], end=coords[last], tasks=tasks, metric=metric)
 
 
+def read_optima(text: str) -> dict[str, int]:
+    """Published optimal tour lengths from a ``solutions`` file (lines ``name : length``)."""
+    optima = {}
+    for line in text.splitlines():
+        if ":" in line:
+            name, value = line.split(":", 1)
+            optima[name.strip()] = int(value.split()[0])
+    return optima
+
+
 def _fixed_edges(lines: list[str], row: int) -> tuple[int, list[tuple[int, int]]]:
     """The edges of a ``FIXED_EDGES_SECTION`` starting at ``row``, up to its ``-1``."""
     edges: list[tuple[int, int]] = []
