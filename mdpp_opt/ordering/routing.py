@@ -72,11 +72,11 @@ POLISH_ITERATIONS_PER_SOLUTION = 10
 """With ``solution_limit`` (repeatable runs) the polish tries this many kicks per solution of
 the limit instead of running to the deadline."""
 
-MERGE_RUNS = 4
+MERGE_RUNS = 12
 """Most polish runs merged into one route (:mod:`mdpp_opt.ordering.merge`; see
 ``models/routing.md``)."""
 
-RUN_SECONDS_PER_NODE = 0.005
+RUN_SECONDS_PER_NODE = 0.002
 """Least polish time one of several merged runs gets, per node (1 s at 200 nodes, where one
 run makes about 1,000 kicks per second; a run from a random order first needs its local search,
 0.04 s at 200 nodes and 0.6 s at 1,000)."""
