@@ -3,7 +3,8 @@
 :mod:`mdpp_opt.ordering.polish` drives these; the moves, their order and the acceptance rule
 are written down in ``models/routing.md`` ("Polishing the route"). Everything here works on
 numpy arrays so that numba can compile it (``cache=True``: once per installation, then loaded
-from ``__pycache__``):
+from ``__pycache__``); the entry points release the GIL, so runs in separate threads use
+separate cores:
 
 ``tour``, ``pos``
     The cycle (``tour[q]`` is the node at position ``q``) and its inverse (``pos[v]``).
@@ -101,7 +102,7 @@ def _removable(a, b, fa, fb):
     return not ((a == fa and b == fb) or (a == fb and b == fa))
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def cycle_length(d, tour):
     """Length of the cycle ``tour``."""
     n = tour.shape[0]
@@ -390,7 +391,7 @@ def push(work, v):
     state[1] += 1
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def local_search(d, near, tour, pos, fa, fb, depth, work, max_steps):
     """Improve from the queued nodes until none improves, or for ``max_steps`` nodes: 2-opt,
     else Or-opt, else a chain of up to ``depth`` steps.
@@ -449,7 +450,7 @@ def _kick(d, tour, pos, fa, fb, i, lb, lc, work):
     return delta
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def kicks(d, near, tour, pos, fa, fb, depth, work, draws, best, state):
     """Iterated local search: for each row ``(i, lb, lc)`` of ``draws``, kick, repair by local
     search, and keep the result if it is no longer than before (else go back to ``best``).

@@ -13,6 +13,8 @@ that bound meets the length). See ``models/routing.md``.
 from __future__ import annotations
 
 import math
+import os
+import threading
 import time
 
 import numpy as np
@@ -72,7 +74,7 @@ POLISH_ITERATIONS_PER_SOLUTION = 10
 """With ``solution_limit`` (repeatable runs) the polish tries this many kicks per solution of
 the limit instead of running to the deadline."""
 
-MERGE_RUNS = 12
+MERGE_RUNS = 24
 """Most polish runs merged into one route (:mod:`mdpp_opt.ordering.merge`; see
 ``models/routing.md``)."""
 
@@ -81,7 +83,7 @@ RUN_SECONDS_PER_NODE = 0.002
 run makes about 1,000 kicks per second; a run from a random order first needs its local search,
 0.04 s at 200 nodes and 0.6 s at 1,000)."""
 
-MERGE_SHARE = 0.05
+MERGE_SHARE = 0.08
 """Part of the polish time kept for the merge (which usually needs far less)."""
 
 WHOLE_ROUTE_SHARE = 0.1
@@ -89,16 +91,30 @@ WHOLE_ROUTE_SHARE = 0.1
 search half the time left 0.9-6.9% gaps; a tenth, with smaller regions, 0.1-2.7%."""
 
 
-def merge_runs(k: int, seconds: float, bounded: bool) -> int:
+POLISH_LANES = 2
+"""Most polish runs at a time, each in its own thread (the compiled kernel releases the GIL), as
+far as the cores this process may use allow (:func:`polish_lanes`)."""
+
+
+def polish_lanes() -> int:
+    """Polish runs at a time: :data:`POLISH_LANES`, or fewer when fewer cores are available."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        cores = os.cpu_count() or 1
+    return max(1, min(POLISH_LANES, cores))
+
+
+def merge_runs(k: int, seconds: float, bounded: bool, lanes: int = 1) -> int:
     """How many polish runs to merge for ``k`` nodes and ``seconds`` of polish time.
 
-    As many as get :data:`RUN_SECONDS_PER_NODE` ``* k`` seconds each, at most
-    :data:`MERGE_RUNS`; with a kick budget instead of a deadline (``bounded``), always
+    As many as get :data:`RUN_SECONDS_PER_NODE` ``* k`` seconds each on ``lanes`` cores, at
+    most :data:`MERGE_RUNS`; with a kick budget instead of a deadline (``bounded``), always
     :data:`MERGE_RUNS` (the budget is split between them).
     """
     if bounded:
         return MERGE_RUNS
-    return int(max(1, min(MERGE_RUNS, seconds // (RUN_SECONDS_PER_NODE * k))))
+    return int(max(1, min(MERGE_RUNS, lanes * seconds // (RUN_SECONDS_PER_NODE * k))))
 
 
 def region_size(k: int) -> int:
@@ -382,15 +398,20 @@ def _polish(
     number of kicks), offering improvements.
 
     When there is time for several (:func:`merge_runs`), the time is split between polish
-    runs, the first from ``sequence`` and the others from random orders, whose routes are then
-    merged (:func:`~mdpp_opt.ordering.merge.merge_routes`); otherwise one run takes it all.
+    runs, the first from ``sequence`` and the others from random orders, :func:`polish_lanes`
+    of them at a time, whose routes are then merged
+    (:func:`~mdpp_opt.ordering.merge.merge_routes`); otherwise one run takes it all.
     """
-    should_stop = (lambda: incumbent.stop_requested) if incumbent is not None else None
     k = matrix.shape[0]
-    runs = merge_runs(k, deadline - time.monotonic(), solution_limit is not None)
+    lanes = polish_lanes()
+    runs = merge_runs(k, deadline - time.monotonic(), solution_limit is not None, lanes)
     iterations = None
     if solution_limit is not None:
         iterations = max(1, POLISH_ITERATIONS_PER_SOLUTION * int(solution_limit) // runs)
+    abort = threading.Event()  # set when this thread fails, so the other lanes end too
+
+    def should_stop() -> bool:
+        return abort.is_set() or (incumbent is not None and incumbent.stop_requested)
 
     def offer(route: tuple[int, ...], length: float) -> None:
         if incumbent is not None:
@@ -416,21 +437,50 @@ def _polish(
         return run(sequence, deadline, seed)
     began = time.monotonic()
     merge_seconds = MERGE_SHARE * max(0.0, deadline - began)
-    slice_seconds = (deadline - merge_seconds - began) / runs
+    lanes = min(lanes, runs)
+    slice_seconds = (deadline - merge_seconds - began) / math.ceil(runs / lanes)
     rng = np.random.default_rng(seed)
     start, end = sequence[0], sequence[-1]
     tasks = np.asarray(sequence[1:-1], dtype=np.intp)
-    routes = [run(sequence, began + slice_seconds, seed)]
-    for r in range(1, runs):
-        if should_stop is not None and should_stop():
-            break
-        shuffled = (start, *map(int, rng.permutation(tasks)), end)
-        routes.append(run(shuffled, began + (r + 1) * slice_seconds, seed + r))
-    if should_stop is not None and should_stop():
-        return min(routes, key=lambda route: sequence_length(matrix, route))
+    starts = [sequence] + [(start, *map(int, rng.permutation(tasks)), end) for _ in range(1, runs)]
+    routes: list[tuple[int, ...] | None] = [None] * runs
+    failures: list[BaseException] = []
+
+    def lane(first: int) -> None:
+        # Runs first, first + lanes, ...: the j-th of them ends at slice j + 1.
+        try:
+            for j, r in enumerate(range(first, runs, lanes)):
+                if should_stop():
+                    return
+                routes[r] = run(starts[r], began + (j + 1) * slice_seconds, seed + r)
+        except BaseException as exc:  # re-raised in the calling thread
+            failures.append(exc)
+            abort.set()
+
+    helpers = [
+        threading.Thread(target=lane, args=(first,), name=f"mdpp-polish-{first}", daemon=True)
+        for first in range(1, lanes)
+    ]
+    try:
+        for helper in helpers:
+            helper.start()
+        lane(0)
+        for helper in helpers:
+            helper.join()
+    except BaseException:  # Ctrl-C between the runs: end the other lanes before propagating
+        abort.set()
+        for helper in helpers:
+            if helper.is_alive():
+                helper.join()
+        raise
+    if failures:
+        raise failures[0]
+    done = [route for route in routes if route is not None]
+    if should_stop() or len(done) < 2:
+        return min(done or [sequence], key=lambda route: sequence_length(matrix, route))
     merged = merge_routes(
         matrix,
-        routes,
+        done,
         time_limit=max(0.05, deadline - time.monotonic()),
         seed=seed,
         should_stop=should_stop,
