@@ -10,6 +10,7 @@ See ``models/routing.md`` ("Merging polished routes").
 from __future__ import annotations
 
 import itertools
+import time
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -38,8 +39,9 @@ def merge_routes(
         Routes with the same ends (``start .. end``; a closed tour starts and ends at ``start``),
         each visiting every node once.
     time_limit
-        Seconds for CP-SAT; the union graph is small, so it usually proves its optimum within
-        a small fraction of a second (0.02-0.1 s at 150-200 nodes).
+        Seconds for building the model and CP-SAT together (building takes about 0.5 s at
+        5,000 nodes); the union graph is small, so CP-SAT usually proves its optimum within a
+        small fraction of a second (0.02-0.1 s at 150-200 nodes).
     seed
         CP-SAT's ``random_seed``; one worker, so a search that ends before the limit repeats.
     should_stop
@@ -51,6 +53,7 @@ def merge_routes(
         The merged route, never longer than the best of ``routes`` (which it returns when
         CP-SAT finds nothing better in time).
     """
+    began = time.monotonic()
     routes = [tuple(int(v) for v in route) for route in routes]
     lengths = [sequence_length(matrix, route) for route in routes]
     best_length = min(lengths)
@@ -79,7 +82,7 @@ def merge_routes(
         model.add_hint(lit, position[j] == position[i] + 1 and j != best[0])
 
     solver = cp_model.CpSolver()
-    solver.parameters.max_time_in_seconds = max(0.01, float(time_limit))
+    solver.parameters.max_time_in_seconds = max(0.01, time_limit - (time.monotonic() - began))
     solver.parameters.num_workers = 1
     solver.parameters.random_seed = int(seed)
     solver.parameters.catch_sigint_signal = False  # see cp_sat.py: Python handles Ctrl-C

@@ -76,15 +76,21 @@ the limit instead of running to the deadline."""
 
 MERGE_RUNS = 24
 """Most polish runs merged into one route (:mod:`mdpp_opt.ordering.merge`; see
-``models/routing.md``)."""
+``models/routing.md``): every run ends near one of a few deep local optima, and the chance that
+one of them is the optimum grows with the number of runs (TSPLIB rat195 at 10 s: 12 runs of
+0.45 s reached it once, 24 of 0.2 s three times)."""
+
+MERGE_RUNS_BOUNDED = 4
+"""Polish runs merged when they are bounded by a kick budget (``solution_limit``) instead of by
+time: a budget split 24 ways leaves each run too few kicks, and the merge of 24 poor routes (a
+far larger union of arcs) then needs seconds to minutes."""
 
 RUN_SECONDS_PER_NODE = 0.002
-"""Least polish time one of several merged runs gets, per node (1 s at 200 nodes, where one
-run makes about 1,000 kicks per second; a run from a random order first needs its local search,
-0.04 s at 200 nodes and 0.6 s at 1,000)."""
+"""Least polish time one of several merged runs gets, per node (0.4 s at 200 nodes, about 3,000
+kicks; a run from a random order first needs its local search, 0.015 s at 200 nodes)."""
 
 MERGE_SHARE = 0.08
-"""Part of the polish time kept for the merge (which usually needs far less)."""
+"""Part of the polish time kept for the merge (0.05-0.3 s for 24 routes of 200 nodes)."""
 
 WHOLE_ROUTE_SHARE = 0.1
 """Measured on TSPLIB rat99, pr144, eil101, bier127, kroA100, ch150 at 10 s: giving the whole-route
@@ -110,10 +116,10 @@ def merge_runs(k: int, seconds: float, bounded: bool, lanes: int = 1) -> int:
 
     As many as get :data:`RUN_SECONDS_PER_NODE` ``* k`` seconds each on ``lanes`` cores, at
     most :data:`MERGE_RUNS`; with a kick budget instead of a deadline (``bounded``), always
-    :data:`MERGE_RUNS` (the budget is split between them).
+    :data:`MERGE_RUNS_BOUNDED` (the budget is split between them).
     """
     if bounded:
-        return MERGE_RUNS
+        return MERGE_RUNS_BOUNDED
     return int(max(1, min(MERGE_RUNS, lanes * seconds // (RUN_SECONDS_PER_NODE * k))))
 
 
