@@ -94,3 +94,21 @@ def test_region_search_on_long_route(closed: bool) -> None:
     ]
     assert again[0].sequence == again[1].sequence
     assert_valid(cost, start, end, again[0].sequence)
+
+
+def test_polish_lanes_change_nothing_but_the_speed(monkeypatch: pytest.MonkeyPatch) -> None:
+    import importlib
+
+    # The package exports the function under the module's name: fetch the module itself.
+    routing_module = importlib.import_module("mdpp_opt.ordering.routing")
+    cost, start, end = problem(3, 120, closed=False)
+    results = []
+    for lanes in (1, 2):
+        monkeypatch.setattr(routing_module, "POLISH_LANES", lanes)
+        results.append(
+            routing_module.routing(cost, start, end, time_limit=60, solution_limit=5, bound=False)
+        )
+        # Every lane has ended when routing returns.
+        assert not [t for t in threading.enumerate() if t.name.startswith("mdpp-polish")]
+    assert results[0].sequence == results[1].sequence
+    assert_valid(cost, start, end, results[1].sequence)

@@ -138,11 +138,11 @@ def polish(
     last_offer = [time.monotonic()]
     offered = [original_length]
 
-    def report(force: bool = False) -> None:
+    def report() -> None:
         if on_improvement is None or state[1] >= offered[0] - _EPS:
             return
         now = time.monotonic()
-        if force or now - last_offer[0] >= offer_interval:
+        if now - last_offer[0] >= offer_interval:
             last_offer[0] = now
             offered[0] = state[1]
             route = _route(best.tolist(), start, end, closed)
