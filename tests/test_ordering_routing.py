@@ -112,3 +112,16 @@ def test_polish_lanes_change_nothing_but_the_speed(monkeypatch: pytest.MonkeyPat
         assert not [t for t in threading.enumerate() if t.name.startswith("mdpp-polish")]
     assert results[0].sequence == results[1].sequence
     assert_valid(cost, start, end, results[1].sequence)
+
+
+@pytest.mark.parametrize("solver", ["routing", "cp-sat"])
+def test_costs_below_1e_300_still_give_the_best_route(solver: str) -> None:
+    # Found by hypothesis: tasks 5e-324 apart made routing's scale overflow to infinity (NaN
+    # costs, "found no route") and would have made CP-SAT's bound floor raise.
+    tiny = 5e-324
+    points = np.array([0.0, 0.0, 1.0, 3.0, 2.0]) * tiny
+    cost = np.abs(points[:, None] - points[None, :])
+    best = get_solver("enumerate")(cost, 0, 4).length
+    result = get_solver(solver)(cost, 0, 4, time_limit=5)
+    assert sorted(result.sequence) == list(range(5))
+    assert result.length == best

@@ -125,6 +125,34 @@ def task_nodes(k: int, start: int, end: int) -> np.ndarray:
     return np.flatnonzero(mask)
 
 
+def scaled_integer_costs(matrix: np.ndarray, resolution: int) -> tuple[np.ndarray, float]:
+    """``rint(matrix * scale)`` as int64, and ``scale``, for the solvers that need integers.
+
+    Parameters
+    ----------
+    matrix
+        Non-negative finite ``(k, k)`` costs.
+    resolution
+        Integer units the longest arc becomes.
+
+    Returns
+    -------
+    costs, scale
+        An integer-valued matrix no longer than ``resolution`` keeps ``scale = 1``, so a model
+        over it is exact. Otherwise ``scale = resolution / longest``; the matrix is divided by
+        its longest arc first, so the costs stay right even when every arc is so short (below
+        about ``1e-300``) that ``scale`` itself overflows to infinity.
+    """
+    longest = float(matrix.max(initial=0.0))
+    if longest == 0.0:
+        return np.zeros(matrix.shape, dtype=np.int64), 1.0
+    if np.array_equal(matrix, np.rint(matrix)) and longest <= resolution:
+        return matrix.astype(np.int64), 1.0
+    costs = np.rint(matrix / longest * resolution).astype(np.int64)
+    with np.errstate(over="ignore"):
+        return costs, float(np.float64(resolution) / longest)
+
+
 def sequence_length(cost: np.ndarray, sequence: tuple[int, ...] | list[int]) -> float:
     """Sum of ``cost`` along consecutive pairs of ``sequence``."""
     seq = np.asarray(sequence, dtype=np.intp)

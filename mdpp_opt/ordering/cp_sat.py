@@ -16,6 +16,7 @@ from mdpp_opt.ordering.base import (
     OrderResult,
     check_problem,
     route_from_successors,
+    scaled_integer_costs,
     sequence_length,
     trivial_result,
 )
@@ -36,19 +37,14 @@ MAX_NODES = 500
 
 
 def integer_costs(matrix: np.ndarray) -> tuple[np.ndarray, float]:
-    """``rint(matrix * scale)`` as int64 and ``scale`` (1 for an integer-valued matrix).
+    """:func:`~mdpp_opt.ordering.base.scaled_integer_costs` with the longest arc at
+    :data:`COST_RESOLUTION` units.
 
     The rounding moves a route of ``k`` arcs by at most ``k / (2 scale)``; with
     ``scale = COST_RESOLUTION / max`` that is below ``k * 5e-9`` of the longest arc, far under
     the ``1e-6`` relative agreement the exact solvers are held to.
     """
-    longest = float(matrix.max(initial=0.0))
-    if longest == 0.0:
-        return np.zeros(matrix.shape, dtype=np.int64), 1.0
-    if np.array_equal(matrix, np.rint(matrix)) and longest <= COST_RESOLUTION:
-        return matrix.astype(np.int64), 1.0
-    scale = COST_RESOLUTION / longest
-    return np.rint(matrix * scale).astype(np.int64), scale
+    return scaled_integer_costs(matrix, COST_RESOLUTION)
 
 
 class _Recorder(cp_model.CpSolverSolutionCallback):
@@ -203,8 +199,9 @@ def cp_sat(
     if give_up():
         return hint_result()
     objective = sum(int(integers[i, j]) * lit for i, j, lit in arcs)
-    floor_units = math.ceil(held_karp_bound * scale - rounding_units - 1e-6)
-    model.add(objective >= max(0, floor_units))
+    if math.isfinite(scale):  # not when every arc is below about 1e-300 (scale overflows)
+        floor_units = math.ceil(held_karp_bound * scale - rounding_units - 1e-6)
+        model.add(objective >= max(0, floor_units))
     model.minimize(objective)
     if give_up():
         return hint_result()

@@ -27,6 +27,7 @@ from mdpp_opt.ordering.base import (
     Incumbent,
     OrderResult,
     check_problem,
+    scaled_integer_costs,
     sequence_length,
     trivial_result,
 )
@@ -145,29 +146,11 @@ def default_time_limit(k: int) -> float:
 
 
 def integer_costs(matrix: np.ndarray) -> tuple[np.ndarray, float]:
-    """Scale a float cost matrix to the integers OR-Tools needs.
-
-    Parameters
-    ----------
-    matrix
-        Non-negative finite ``(k, k)`` costs.
-
-    Returns
-    -------
-    costs, scale
-        ``costs = rint(matrix * scale)`` as int64. An integer-valued matrix (TSPLIB after
-        rounding) keeps ``scale = 1``, so the model is exact. Otherwise ``scale`` maps the
-        longest arc to :data:`COST_RESOLUTION` units: the relative rounding error of one arc is
-        then below ``5e-8`` of the longest arc, and a route of even 10^5 such arcs sums to
-        ``1e12``, far inside int64.
-    """
-    longest = float(matrix.max(initial=0.0))
-    if longest == 0.0:
-        return np.zeros(matrix.shape, dtype=np.int64), 1.0
-    if np.array_equal(matrix, np.rint(matrix)) and longest <= COST_RESOLUTION:
-        return matrix.astype(np.int64), 1.0
-    scale = COST_RESOLUTION / longest
-    return np.rint(matrix * scale).astype(np.int64), scale
+    """The integer arc costs OR-Tools needs: :func:`~mdpp_opt.ordering.base.scaled_integer_costs`
+    with the longest arc at :data:`COST_RESOLUTION` units (one arc's rounding error is below
+    ``5e-8`` of the longest arc, and a route of even 10^5 such arcs sums to ``1e12``, far inside
+    int64)."""
+    return scaled_integer_costs(matrix, COST_RESOLUTION)
 
 
 def _route(
