@@ -16,8 +16,8 @@ from collections.abc import Callable, Sequence
 import numpy as np
 from ortools.sat.python import cp_model
 
-from mdpp_opt.ordering.base import route_from_successors, sequence_length
-from mdpp_opt.ordering.cp_sat import integer_costs
+from mdpp_opt.ordering.base import route_from_successors, scaled_integer_costs, sequence_length
+from mdpp_opt.ordering.cp_sat import COST_RESOLUTION
 from mdpp_opt.ordering.worker import run_cancellable
 
 
@@ -39,7 +39,7 @@ def merge_routes(
         Routes with the same ends (``start .. end``; a closed tour starts and ends at ``start``),
         each visiting every node once.
     time_limit
-        Seconds for building the model and CP-SAT together (building takes about 0.5 s at
+        Seconds for building the model and CP-SAT together (building takes about 0.3 s at
         5,000 nodes); the union graph is small, so CP-SAT usually proves its optimum within a
         small fraction of a second (0.02-0.1 s at 150-200 nodes).
     seed
@@ -64,7 +64,6 @@ def merge_routes(
     pairs = {
         (min(a, b), max(a, b)) for route in routes for a, b in itertools.pairwise(route) if a != b
     }
-    integers, _ = integer_costs(matrix)
     model = cp_model.CpModel()
     arcs: list[tuple[int, int, cp_model.IntVar]] = []
     for a, b in sorted(pairs):
@@ -76,7 +75,11 @@ def merge_routes(
     if start != end:
         circuit.append((end, start, model.new_constant(1)))
     model.add_circuit(circuit)
-    model.minimize(sum(int(integers[i, j]) * lit for i, j, lit in arcs))
+    # Integer costs of the union's arcs only (not of the whole matrix): the longest of them
+    # sets the scale, which is all the model compares.
+    rows, cols = (np.fromiter((arc[n] for arc in arcs), dtype=np.intp) for n in (0, 1))
+    costs, _ = scaled_integer_costs(matrix[rows, cols], COST_RESOLUTION)
+    model.minimize(sum(int(c) * lit for c, (_, _, lit) in zip(costs, arcs, strict=True)))
     position = {node: n for n, node in enumerate(best)}
     for i, j, lit in arcs:
         model.add_hint(lit, position[j] == position[i] + 1 and j != best[0])

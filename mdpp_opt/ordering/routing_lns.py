@@ -21,6 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 from ortools.constraint_solver import pywrapcp, routing_enums_pb2
 
+from mdpp_opt.ordering.candidates import nearest
+
 REGION_SIZE = 80
 """Nodes freed per step (measured best of 30-200 on 1,000 random points, see models/routing.md)."""
 
@@ -206,11 +208,8 @@ def improve_by_regions(
     size = min(region_size, k - 2)
     if size < 3:
         return route
-    near = np.argpartition(matrix, size, axis=1)[:, :size]
-    # argpartition leaves the nearest ``size`` unordered; order them so prefixes are nearest.
-    near = np.take_along_axis(
-        near, np.argsort(np.take_along_axis(matrix, near, axis=1), axis=1), axis=1
-    )
+    # Each node, then its size - 1 nearest others, nearest first (so prefixes are nearest).
+    near = np.column_stack([np.arange(k), nearest(matrix, size - 1)])
     position = np.empty(k, dtype=np.intp)
     position[route] = np.arange(k)
     current = float(matrix[route[:-1], route[1:]].sum())
