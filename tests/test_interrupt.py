@@ -193,15 +193,23 @@ def test_stop_before_the_search_raises_instead_of_planning() -> None:
 
 
 @pytest.mark.parametrize("k", [300, 1200])
-def test_routing_stopped_before_its_first_route_still_answers(k: int) -> None:
+def test_routing_stopped_before_its_first_route_still_answers(
+    k: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
     """A stop that lands while the model is built skips OR-Tools: a greedy route, at once."""
+    import importlib
+
+    routing_module = importlib.import_module("mdpp_opt.ordering.routing")
+
+    def no_search(*args: object) -> None:
+        raise AssertionError("OR-Tools searched after the stop request")
+
+    monkeypatch.setattr(routing_module, "_solve_interruptibly", no_search)
     cost = euclidean(np.random.default_rng(k).uniform(0, 100, (k, 2)))
     incumbent = Incumbent()
     incumbent.start_search()
     incumbent.request_stop()
-    started = time.monotonic()
     result = SOLVERS["routing"](cost, 0, k - 1, time_limit=60, incumbent=incumbent)
-    assert time.monotonic() - started < 3.0
     assert result.status == "feasible"
     assert sorted(result.sequence[1:-1]) == list(range(1, k - 1))
     assert incumbent.best == result
