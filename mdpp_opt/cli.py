@@ -65,7 +65,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from mdpp_opt.ordering import SOLVERS
+    from mdpp_opt.ordering.registry import SOLVER_NAMES
 
     parser = _Parser(
         prog="mdpp",
@@ -85,7 +85,10 @@ def build_parser() -> argparse.ArgumentParser:
     _instance_argument(solve)
     solve.add_argument("-o", "--output", metavar="PLAN", help="write the plan (.json or .geojson)")
     solve.add_argument(
-        "--solver", default="auto", choices=sorted(SOLVERS), help="ordering solver (default auto)"
+        "--solver",
+        default="auto",
+        choices=sorted(SOLVER_NAMES),
+        help="ordering solver (default auto)",
     )
     _time_limit_argument(solve)
     solve.add_argument("--seed", type=int, default=0, help="seed for randomised searches")

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mdpp_opt.errors import SolverError
-from mdpp_opt.ordering import EXACT_SOLVERS, OPTIMAL, SOLVERS
+from mdpp_opt.ordering import EXACT_SOLVERS, OPTIMAL, SOLVER_NAMES, get_solver
 from mdpp_opt.ordering.base import check_problem
 
 SKIPPED = "skipped"
@@ -81,12 +81,12 @@ def compare(
         ``"skipped"`` row whose note gives its reason.
     """
     matrix = check_problem(cost, start, end)
-    names = [name for name in SOLVERS if name != "auto"] if solvers is None else list(solvers)
+    names = [name for name in SOLVER_NAMES if name != "auto"] if solvers is None else list(solvers)
     outcomes: list[tuple[str, float, object]] = []
     for name in names:
         began = time.perf_counter()
         try:
-            result = SOLVERS[name](matrix, start, end, time_limit=time_limit, seed=seed)
+            result = get_solver(name)(matrix, start, end, time_limit=time_limit, seed=seed)
         except SolverError as exc:
             outcomes.append((name, time.perf_counter() - began, exc))
             continue

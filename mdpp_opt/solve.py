@@ -37,7 +37,7 @@ def solve(
     instance
         The problem, e.g. from :func:`mdpp_opt.load_instance`.
     solver
-        Name of an ordering solver (see :data:`mdpp_opt.ordering.SOLVERS`).
+        Name of an ordering solver (see :data:`mdpp_opt.ordering.registry.SOLVER_NAMES`).
     time_limit
         Seconds for the ordering search; ``None`` leaves the solver's default.
     seed

@@ -8,8 +8,8 @@ from hypothesis import strategies as st
 
 from mdpp_opt.distances import distance_matrix
 from mdpp_opt.errors import UnreachableError
-from mdpp_opt.ordering import enumerate_orders, routing
-from mdpp_opt.ordering.routing import COST_RESOLUTION
+from mdpp_opt.ordering.enumeration import enumerate_orders
+from mdpp_opt.ordering.routing import COST_RESOLUTION, routing
 from mdpp_opt.readers.json_instance import instance_from_mapping
 from tests.random_maps import map_instances
 

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mdpp_opt.ordering import SOLVERS
+from mdpp_opt.ordering import get_solver
 from mdpp_opt.ordering.routing import routing
 from tests.big_maps import grid_instance
 
@@ -120,7 +120,7 @@ def test_routing_bounded_by_solutions_is_repeatable() -> None:
 def test_solvers_repeat_in_process(name: str) -> None:
     points = np.random.default_rng(4).uniform(0, 100, (10, 2))
     cost = np.hypot(*(points[:, None, :] - points[None, :, :]).transpose(2, 0, 1))
-    solver = SOLVERS[name]
+    solver = get_solver(name)
     first = solver(cost, 0, 9, time_limit=20, seed=7)
     second = solver(cost, 0, 9, time_limit=20, seed=7)
     assert first == second

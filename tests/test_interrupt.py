@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mdpp_opt.ordering import SOLVERS
+from mdpp_opt.ordering import SOLVER_NAMES, get_solver
 from mdpp_opt.ordering.base import Incumbent
 from tests.big_maps import grid_instance
 
@@ -164,7 +164,7 @@ def euclidean(points: np.ndarray) -> np.ndarray:
 BUSY_SIZES = {"routing": 400, "held-karp": 23, "cp-sat": 120, "auto": 400}
 
 
-@pytest.mark.parametrize("name", sorted(set(SOLVERS) & set(BUSY_SIZES)))
+@pytest.mark.parametrize("name", sorted(set(SOLVER_NAMES) & set(BUSY_SIZES)))
 def test_every_solver_stops_promptly_and_returns_a_route(name: str) -> None:
     k = BUSY_SIZES[name]
     cost = euclidean(np.random.default_rng(k).uniform(0, 100, (k, 2)))
@@ -172,7 +172,7 @@ def test_every_solver_stops_promptly_and_returns_a_route(name: str) -> None:
     incumbent.start_search()
     started = time.monotonic()
     threading.Timer(0.5, incumbent.request_stop).start()
-    result = SOLVERS[name](cost, 0, k - 1, time_limit=60, incumbent=incumbent)
+    result = get_solver(name)(cost, 0, k - 1, time_limit=60, incumbent=incumbent)
     elapsed = time.monotonic() - started
     assert elapsed < 0.5 + 3.5, f"{name} took {elapsed:.2f} s to honour the stop"
     assert result.status == "feasible"
@@ -209,7 +209,7 @@ def test_routing_stopped_before_its_first_route_still_answers(
     incumbent = Incumbent()
     incumbent.start_search()
     incumbent.request_stop()
-    result = SOLVERS["routing"](cost, 0, k - 1, time_limit=60, incumbent=incumbent)
+    result = get_solver("routing")(cost, 0, k - 1, time_limit=60, incumbent=incumbent)
     assert result.status == "feasible"
     assert sorted(result.sequence[1:-1]) == list(range(1, k - 1))
     assert incumbent.best == result
@@ -227,7 +227,7 @@ def test_ctrl_c_without_an_incumbent_raises_keyboard_interrupt(name: str) -> Non
     try:
         timer.start()
         with pytest.raises(KeyboardInterrupt):
-            SOLVERS[name](cost, 0, k - 1, time_limit=30)
+            get_solver(name)(cost, 0, k - 1, time_limit=30)
     finally:
         timer.cancel()
         signal.signal(signal.SIGINT, previous)

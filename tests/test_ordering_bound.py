@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 
-from mdpp_opt.ordering import get_solver, lower_bound
-from mdpp_opt.ordering.lower_bound import one_tree
+from mdpp_opt.ordering import get_solver
+from mdpp_opt.ordering.lower_bound import lower_bound, one_tree
 from tests.test_ordering_exact import instances, problem
 
 

@@ -79,7 +79,7 @@ def test_subproblem_contracts_outside_stretches_into_chains() -> None:
 
 @pytest.mark.parametrize("closed", [False, True])
 def test_region_search_on_long_route(closed: bool) -> None:
-    from mdpp_opt.ordering import routing as routing_solver
+    from mdpp_opt.ordering.routing import routing as routing_solver
 
     cost, start, end = problem(8, 160, closed)
     first = routing_solver(
