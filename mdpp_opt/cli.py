@@ -19,7 +19,8 @@ from mdpp_opt.errors import MdppError, SearchInterrupted
 from mdpp_opt.instance import Instance
 
 if TYPE_CHECKING:
-    from mdpp_opt.ordering.base import Incumbent
+    from mdpp_opt.ordering.result import Incumbent
+    from mdpp_opt.ordering.stop import StopRequest
 
 EXIT_OK = 0
 EXIT_BAD_INPUT = 2
@@ -221,7 +222,8 @@ def _same_file(a: str, b: str) -> bool:
 
 
 def run_solve(args: argparse.Namespace) -> int:
-    from mdpp_opt.ordering.base import Incumbent
+    from mdpp_opt.ordering.result import Incumbent
+    from mdpp_opt.ordering.stop import Stop, StopRequest
     from mdpp_opt.readers import load_instance
     from mdpp_opt.solve import solve
 
@@ -231,14 +233,15 @@ def run_solve(args: argparse.Namespace) -> int:
         # A .geojson instance and a .geojson plan: writing would destroy the input.
         raise UsageError(f"plan file {args.output!r} is the instance file itself")
     instance = load_instance(args.instance)
-    incumbent = Incumbent()
-    with _stop_on_interrupt(incumbent):
+    incumbent, request = Incumbent(), StopRequest()
+    with _stop_on_interrupt(incumbent, request):
         plan = solve(
             instance,
             solver=args.solver,
             time_limit=args.time_limit,
             seed=args.seed,
             incumbent=incumbent,
+            stop=Stop(requests=(request,)),
         )
     _write_plan_outputs(args, instance, plan)
     if args.json:
@@ -247,7 +250,7 @@ def run_solve(args: argparse.Namespace) -> int:
         sys.stdout.write(plan_to_json(plan))
     elif not args.quiet:
         print(format_summary(instance, plan))
-    if incumbent.stop_requested:
+    if request.is_set:
         print("interrupted: wrote the best plan found so far", file=sys.stderr)
         return EXIT_INTERRUPTED
     return EXIT_OK
@@ -272,7 +275,7 @@ def _write_plan_outputs(args: argparse.Namespace, instance: Instance, plan: obje
 
 
 @contextmanager
-def _stop_on_interrupt(incumbent: Incumbent) -> Iterator[None]:
+def _stop_on_interrupt(incumbent: Incumbent, request: StopRequest) -> Iterator[None]:
     """First Ctrl-C asks the search to stop and keep its best; a second one aborts.
 
     Before the search has begun (free space, visibility graph, F) there is no best to keep, so
@@ -285,7 +288,7 @@ def _stop_on_interrupt(incumbent: Incumbent) -> Iterator[None]:
         presses += 1
         if presses > 1 or not incumbent.searching:
             raise KeyboardInterrupt
-        incumbent.request_stop()
+        request.set()
 
     try:
         previous = signal.signal(signal.SIGINT, handler)
@@ -406,6 +409,7 @@ def run_compare(args: argparse.Namespace) -> int:
     from mdpp_opt.compare import SKIPPED, compare, disagreements
     from mdpp_opt.distances import distance_matrix
     from mdpp_opt.ordering.metric import metric_cost
+    from mdpp_opt.ordering.problem import Problem
     from mdpp_opt.readers import load_instance
 
     instance = load_instance(args.instance)
@@ -413,7 +417,7 @@ def run_compare(args: argparse.Namespace) -> int:
     matrix = distance_matrix(instance)
     cost = metric_cost(matrix.distances, instance.metric)
     _stage("running every ordering solver...")
-    rows = compare(cost, 0, matrix.size - 1, args.time_limit, seed=args.seed)
+    rows = compare(Problem.single(cost, 0, matrix.size - 1), args.time_limit, seed=args.seed)
     problems = disagreements(rows)
     if not args.quiet or problems:
         print(f"{instance.name}: {len(instance.tasks)} tasks")

@@ -6,11 +6,8 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-import numpy as np
-
 from mdpp_opt.errors import SolverError
-from mdpp_opt.ordering import EXACT_SOLVERS, OPTIMAL, SOLVER_NAMES, get_solver
-from mdpp_opt.ordering.base import check_problem
+from mdpp_opt.ordering import EXACT_SOLVERS, OPTIMAL, SOLVER_NAMES, Problem, Stop, get_solver
 
 SKIPPED = "skipped"
 
@@ -29,7 +26,7 @@ class CompareRow:
     status
         ``"optimal"``, ``"feasible"``, or ``"skipped"`` (the solver refused the size).
     length, lower_bound
-        As in :class:`~mdpp_opt.ordering.base.OrderResult` (``None`` when skipped / unknown).
+        As in :class:`~mdpp_opt.ordering.result.OrderResult` (``None`` when skipped / unknown).
     gap
         ``(length - B) / length`` with ``B`` the best lower bound any solver proved, so every
         row is measured against the same certificate; ``None`` when unknown.
@@ -52,9 +49,7 @@ class CompareRow:
 
 
 def compare(
-    cost: np.ndarray,
-    start: int,
-    end: int,
+    problem: Problem,
     time_limit: float | None = None,
     *,
     solvers: Sequence[str] | None = None,
@@ -64,10 +59,11 @@ def compare(
 
     Parameters
     ----------
-    cost, start, end
-        The ordering problem (see :mod:`mdpp_opt.ordering.base`).
+    problem
+        The ordering problem.
     time_limit
-        Seconds given to each solver (``None``: each solver's default).
+        Seconds given to each solver, each counted from its own start (``None``: each
+        solver's default).
     solvers
         Names to run, in order; default every registered solver except ``auto``.
     seed
@@ -80,13 +76,12 @@ def compare(
         :class:`~mdpp_opt.errors.SolverError` at once, e.g. enumeration beyond 10 tasks) is a
         ``"skipped"`` row whose note gives its reason.
     """
-    matrix = check_problem(cost, start, end)
     names = [name for name in SOLVER_NAMES if name != "auto"] if solvers is None else list(solvers)
     outcomes: list[tuple[str, float, object]] = []
     for name in names:
         began = time.perf_counter()
         try:
-            result = get_solver(name)(matrix, start, end, time_limit=time_limit, seed=seed)
+            result = get_solver(name)(problem, Stop.within(time_limit), seed=seed)
         except SolverError as exc:
             outcomes.append((name, time.perf_counter() - began, exc))
             continue

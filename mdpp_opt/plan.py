@@ -11,7 +11,7 @@ import numpy as np
 
 from mdpp_opt.distances import DistanceMatrix
 from mdpp_opt.instance import Point
-from mdpp_opt.ordering.base import OrderResult
+from mdpp_opt.ordering.result import OrderResult
 
 Stop = int | str
 """A leg end: ``"start"``, ``"end"`` or a 0-based task index."""

@@ -9,9 +9,11 @@ import time
 from mdpp_opt.distances import distance_matrix
 from mdpp_opt.errors import SearchInterrupted, SolverError
 from mdpp_opt.instance import Instance
-from mdpp_opt.ordering import get_solver
-from mdpp_opt.ordering.base import Incumbent
 from mdpp_opt.ordering.metric import metric_cost
+from mdpp_opt.ordering.problem import POLISH_MIN_NODES, Problem
+from mdpp_opt.ordering.registry import get_solver
+from mdpp_opt.ordering.result import Incumbent
+from mdpp_opt.ordering.stop import Stop
 from mdpp_opt.plan import Plan, build_plan
 from mdpp_opt.progress import stage
 
@@ -29,6 +31,7 @@ def solve(
     time_limit: float | None = None,
     seed: int = 0,
     incumbent: Incumbent | None = None,
+    stop: Stop | None = None,
 ) -> Plan:
     """Plan the shortest route from start through every task to end.
 
@@ -39,12 +42,17 @@ def solve(
     solver
         Name of an ordering solver (see :data:`mdpp_opt.ordering.registry.SOLVER_NAMES`).
     time_limit
-        Seconds for the ordering search; ``None`` leaves the solver's default.
+        Seconds for the ordering search, counted from its start (after the geometry); ``None``
+        leaves the solver's default.
     seed
         Seed for randomised searches.
     incumbent
-        Receives every improving order and carries stop requests (Ctrl-C); when a stop is
-        requested the solver returns its best order so far with status ``"feasible"``.
+        Receives every improving order while the search runs.
+    stop
+        More stopping criteria, combined with ``time_limit``: e.g. ``Stop(requests=(r,))``
+        with a :class:`~mdpp_opt.ordering.stop.StopRequest` ``r`` that a Ctrl-C handler sets;
+        the solver then returns its best order so far with status ``"feasible"``. A request
+        set before the search begins raises :class:`~mdpp_opt.errors.SearchInterrupted`.
 
     Raises
     ------
@@ -60,6 +68,7 @@ def solve(
     ):
         raise SolverError(f"time limit must be a positive number of seconds, got {time_limit!r}")
     order_solver = get_solver(solver)
+    stop = stop or Stop()
     if len(instance.tasks) > MAX_TASKS:
         gib = 8 * (len(instance.tasks) + 2) ** 2 / 2**30
         raise SolverError(
@@ -67,6 +76,7 @@ def solve(
             f" distance matrix alone would take {gib:.1f} GiB (and the solvers several times that)"
         )
     started = time.perf_counter()
+    _warm_up_polish(solver, len(instance.tasks))
     timings: dict[str, float] = {}
     stage(
         logger,
@@ -77,10 +87,11 @@ def solve(
     matrix = distance_matrix(instance, timings=timings)
     distances_done = time.perf_counter()
     cost = metric_cost(matrix.distances, instance.metric)
+    problem = Problem.single(cost, 0, matrix.size - 1)
+    if stop.requested:
+        # Stopped before any order exists: there is no plan to return.
+        raise SearchInterrupted("stopped before the search began; nothing written")
     if incumbent is not None:
-        if incumbent.stop_requested:
-            # Stopped before any order exists: there is no plan to return.
-            raise SearchInterrupted("stopped before the search began; nothing written")
         incumbent.start_search()
     stage(
         logger,
@@ -90,7 +101,7 @@ def solve(
         "default" if time_limit is None else f"{time_limit:g} s",
     )
     result = order_solver(
-        cost, 0, matrix.size - 1, time_limit=time_limit, seed=seed, incumbent=incumbent
+        problem, Stop.within(time_limit) | stop, seed=seed, incumbent=incumbent
     )
     _check_sequence(result.sequence, matrix.size, solver)
     ordering_done = time.perf_counter()
@@ -98,6 +109,16 @@ def solve(
     plan = build_plan(instance.name, solver, result, matrix, cost, timings)
     timings["total"] = time.perf_counter() - started
     return _with_timings(plan, timings)
+
+
+def _warm_up_polish(solver: str, tasks: int) -> None:
+    """Start compiling the route polish now when the search will use it, so that the compile
+    (about 15 s on the first run after installation, 0.3 s from numba's cache) overlaps the
+    geometry instead of waiting for the routing solver to ask for it."""
+    if solver in ("auto", "routing", "cp-sat") and tasks + 2 >= POLISH_MIN_NODES:
+        from mdpp_opt.ordering import polish_kernel
+
+        polish_kernel.warm_up()
 
 
 def _check_sequence(sequence: tuple[int, ...], k: int, solver: str) -> None:

@@ -1,23 +1,16 @@
-"""``auto``: the solver that measured best for the size (crossovers in ``models/routing.md``)."""
+"""``auto``, the solver that measured best for the size, and the routing-hinted ``cp-sat``.
+
+The crossovers are measured in ``models/routing.md``. Both compose other solvers, so they live
+above them: no solver module imports another solver.
+"""
 
 from __future__ import annotations
 
-import time
+from dataclasses import replace
 
-import numpy as np
-
-from mdpp_opt.ordering.base import (
-    FEASIBLE,
-    OPTIMAL,
-    Incumbent,
-    OrderResult,
-    check_problem,
-    task_nodes,
-)
-from mdpp_opt.ordering.cp_sat import cp_sat
-from mdpp_opt.ordering.enumeration import enumerate_orders
-from mdpp_opt.ordering.held_karp import held_karp
-from mdpp_opt.ordering.routing import routing
+from mdpp_opt.ordering.problem import Problem
+from mdpp_opt.ordering.result import FEASIBLE, OPTIMAL, Incumbent, OrderResult
+from mdpp_opt.ordering.stop import Stop
 
 ENUMERATE_MAX_TASKS = 6
 """Up to here enumeration (the paper's method) is the fastest exact solver (0.6 ms at 6 tasks;
@@ -54,13 +47,14 @@ had at 10 s (the largest it proved were rd100, eil101, lin105 and pr107), so rou
 
 ROUTING_SHARE_RARE = 0.8
 
+HINT_SHARE = 0.1
+"""Most of the time limit the registry's ``cp-sat`` gives its routing hint."""
+
 
 def auto(
-    cost: np.ndarray,
-    start: int,
-    end: int,
+    problem: Problem,
+    stop: Stop | None = None,
     *,
-    time_limit: float | None = None,
     seed: int = 0,
     incumbent: Incumbent | None = None,
 ) -> OrderResult:
@@ -68,13 +62,14 @@ def auto(
 
     Parameters
     ----------
-    cost, start, end, time_limit, seed, incumbent
-        As for every solver (:mod:`mdpp_opt.ordering.base`).
+    problem, stop, seed, incumbent
+        As for every solver; without a deadline the routing-then-proof path gets
+        :data:`PROOF_DEFAULT_TIME` seconds.
 
     Returns
     -------
     OrderResult
-        With :attr:`~mdpp_opt.ordering.base.OrderResult.solver` naming what ran.
+        With :attr:`~mdpp_opt.ordering.result.OrderResult.solver` naming what ran.
 
     Notes
     -----
@@ -86,54 +81,66 @@ def auto(
       it, else the better route with the better bound;
     - larger: ``routing`` (with its Held-Karp lower bound).
     """
-    matrix = check_problem(cost, start, end)
-    k = matrix.shape[0]
-    t = len(task_nodes(k, start, end))
+    stop = stop or Stop()
+    k, t = problem.size, len(problem.tasks)
     if t <= ENUMERATE_MAX_TASKS:
-        return _named(
-            enumerate_orders(
-                matrix, start, end, time_limit=time_limit, seed=seed, incumbent=incumbent
-            ),
-            "enumerate",
-        )
+        from mdpp_opt.ordering.enumeration import enumerate_orders
+
+        result = enumerate_orders(problem, stop, seed=seed, incumbent=incumbent)
+        return replace(result, solver="enumerate")
     if t <= HELD_KARP_MAX_TASKS:
-        return _named(
-            held_karp(matrix, start, end, time_limit=time_limit, seed=seed, incumbent=incumbent),
-            "held-karp",
-        )
+        from mdpp_opt.ordering.held_karp import held_karp
+
+        result = held_karp(problem, stop, seed=seed, incumbent=incumbent)
+        return replace(result, solver="held-karp")
+    from mdpp_opt.ordering.routing import routing
+
     if k > CP_SAT_MAX_NODES:
-        return _named(
-            routing(matrix, start, end, time_limit=time_limit, seed=seed, incumbent=incumbent),
-            "routing",
-        )
-    limit = PROOF_DEFAULT_TIME if time_limit is None else float(time_limit)
-    began = time.monotonic()
-    routed = routing(
-        matrix,
-        start,
-        end,
-        time_limit=routing_share(k) * limit,
-        seed=seed,
-        incumbent=incumbent,
-        bound=False,
+        return replace(routing(problem, stop, seed=seed, incumbent=incumbent), solver="routing")
+    return _routing_then_proof(
+        problem, stop.or_within(PROOF_DEFAULT_TIME), routing_share(k), seed, incumbent
     )
-    if incumbent is not None and incumbent.stop_requested:
-        return _named(routed, "routing")
-    remaining = max(0.1, limit - (time.monotonic() - began))
-    proved = cp_sat(
-        matrix,
-        start,
-        end,
-        time_limit=remaining,
-        seed=seed,
-        incumbent=incumbent,
-        hint=routed.sequence,
-    )
+
+
+def hinted_cp_sat(
+    problem: Problem,
+    stop: Stop | None = None,
+    *,
+    seed: int = 0,
+    incumbent: Incumbent | None = None,
+) -> OrderResult:
+    """The registry's ``cp-sat``: :func:`~mdpp_opt.ordering.cp_sat.cp_sat` hinted with a short
+    routing run (:data:`HINT_SHARE` of the time, at most ``0.2 + k / 100`` seconds).
+
+    Without a deadline CP-SAT's default limit applies
+    (:data:`~mdpp_opt.ordering.cp_sat.DEFAULT_TIME_LIMIT`).
+    """
+    from mdpp_opt.ordering.cp_sat import DEFAULT_TIME_LIMIT
+
+    stop = (stop or Stop()).or_within(DEFAULT_TIME_LIMIT)
+    share = min(HINT_SHARE, (0.2 + problem.size / 100) / max(stop.remaining(), 1e-9))
+    result = _routing_then_proof(problem, stop, share, seed, incumbent)
+    return replace(result, solver=None)
+
+
+def _routing_then_proof(
+    problem: Problem, stop: Stop, share: float, seed: int, incumbent: Incumbent | None
+) -> OrderResult:
+    """``routing`` for ``share`` of the time, then ``cp-sat`` from its route for the rest."""
+    from mdpp_opt.ordering.cp_sat import cp_sat
+    from mdpp_opt.ordering.routing import routing
+
+    trivial = problem.trivial()
+    if trivial is not None:
+        return replace(cp_sat(problem, stop, seed=seed, incumbent=incumbent), solver="cp-sat")
+    routed = routing(problem, stop.share(share), seed=seed, incumbent=incumbent, bound=False)
+    if stop.requested:
+        return replace(routed, solver="routing")
+    proved = cp_sat(problem, stop, seed=seed, incumbent=incumbent, hint=routed.sequence)
     if proved.status == OPTIMAL or proved.length <= routed.length:
-        return _named(proved, "cp-sat")
-    return _named(
-        OrderResult(routed.sequence, routed.length, FEASIBLE, lower_bound=proved.lower_bound),
-        "routing",
+        return replace(proved, solver="cp-sat")
+    return OrderResult(
+        routed.routes, routed.length, FEASIBLE, lower_bound=proved.lower_bound, solver="routing"
     )
 
 
@@ -142,9 +149,3 @@ def routing_share(k: int) -> float:
     if k <= PROOF_LIKELY_NODES:
         return ROUTING_SHARE
     return ROUTING_SHARE_LARGE if k <= PROOF_RARE_NODES else ROUTING_SHARE_RARE
-
-
-def _named(result: OrderResult, solver: str) -> OrderResult:
-    from dataclasses import replace
-
-    return replace(result, solver=solver)

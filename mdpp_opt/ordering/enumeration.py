@@ -9,14 +9,16 @@ import time
 import numpy as np
 
 from mdpp_opt.errors import SolverError
-from mdpp_opt.ordering.base import (
+from mdpp_opt.ordering.problem import Problem
+from mdpp_opt.ordering.result import (
+    FEASIBLE,
     OPTIMAL,
     Incumbent,
     OrderResult,
-    check_problem,
-    task_nodes,
+    offered,
     trivial_result,
 )
+from mdpp_opt.ordering.stop import Stop
 
 MAX_TASKS = 10
 """Above this many tasks enumeration refuses: 11! orders take minutes, 12! hours."""
@@ -41,11 +43,9 @@ def _suffix_table(m: int) -> np.ndarray:
 
 
 def enumerate_orders(
-    cost: np.ndarray,
-    start: int,
-    end: int,
+    problem: Problem,
+    stop: Stop | None = None,
     *,
-    time_limit: float | None = None,
     seed: int = 0,
     incumbent: Incumbent | None = None,
 ) -> OrderResult:
@@ -53,17 +53,16 @@ def enumerate_orders(
 
     Parameters
     ----------
-    cost
-        ``(k, k)`` distance matrix F (any non-negative finite matrix; need not be symmetric).
-    start, end
-        Fixed first and last nodes; equal for a closed tour.
-    time_limit
-        Seconds for the search (``None``: no limit; at most ``10!`` orders take about a
-        second). When it runs out, the best order so far is returned as ``"feasible"``.
+    problem
+        One route (any non-negative finite matrix; need not be symmetric).
+    stop
+        Deadline (none by default; at most ``10!`` orders take about a second) and stop
+        requests, polled every 0.2 s: either ends the search early with the best order so far
+        as ``"feasible"``.
     seed
         Ignored: the method is deterministic.
     incumbent
-        Receives the optimum; a stop request ends the search early with the best order so far.
+        Receives the result.
 
     Returns
     -------
@@ -88,14 +87,12 @@ def enumerate_orders(
     orders of the remaining tasks, so memory stays bounded. See ``models/enumeration.md``.
     """
     del seed  # deterministic by definition
-    deadline = math.inf if time_limit is None else time.monotonic() + float(time_limit)
-    matrix = check_problem(cost, start, end)
-    trivial = trivial_result(matrix, start, end)
+    stop = stop or Stop()
+    trivial = trivial_result(problem)
     if trivial is not None:
-        if incumbent is not None:
-            incumbent.offer(trivial)
-        return trivial
-    tasks = task_nodes(matrix.shape[0], start, end)
+        return offered(trivial, incumbent)
+    matrix, start, end = problem.cost, problem.start, problem.end
+    tasks = problem.tasks
     t = len(tasks)
     if t > MAX_TASKS:
         raise SolverError(
@@ -122,13 +119,12 @@ def enumerate_orders(
             best_sequence = (*head, *map(int, orders[j]), end)
         if time.monotonic() - last_poll > 0.2:
             last_poll = time.monotonic()
-            if (incumbent is not None and incumbent.stop_requested) or last_poll > deadline:
+            if stop.expired():
                 stopped = True
                 break
     if stopped:
-        result = OrderResult(best_sequence, best_length, "feasible")
-    else:
-        result = OrderResult(best_sequence, best_length, OPTIMAL, lower_bound=best_length)
-    if incumbent is not None:
-        incumbent.offer(result)
-    return result
+        return offered(OrderResult.single(best_sequence, best_length, FEASIBLE), incumbent)
+    return offered(
+        OrderResult.single(best_sequence, best_length, OPTIMAL, lower_bound=best_length),
+        incumbent,
+    )

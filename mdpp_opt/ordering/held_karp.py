@@ -2,25 +2,23 @@
 
 from __future__ import annotations
 
-import math
-import time
-
 import numpy as np
 
 from mdpp_opt.errors import SolverError
-from mdpp_opt.ordering.base import (
+from mdpp_opt.ordering.problem import Problem
+from mdpp_opt.ordering.result import (
     FEASIBLE,
     OPTIMAL,
     Incumbent,
     OrderResult,
-    check_problem,
-    sequence_length,
-    task_nodes,
+    offered,
     trivial_result,
 )
+from mdpp_opt.ordering.stop import Stop
 
 MAX_TABLE_BYTES = 2**30
-"""The DP table may take at most this much memory (1 GiB: 22 tasks)."""
+"""The DP table (and its largest temporary) may take at most this much memory (1 GiB: 21
+tasks, see :func:`max_tasks`)."""
 
 
 def table_bytes(t: int) -> int:
@@ -38,11 +36,9 @@ def max_tasks(limit: int | None = None) -> int:
 
 
 def held_karp(
-    cost: np.ndarray,
-    start: int,
-    end: int,
+    problem: Problem,
+    stop: Stop | None = None,
     *,
-    time_limit: float | None = None,
     seed: int = 0,
     incumbent: Incumbent | None = None,
 ) -> OrderResult:
@@ -50,18 +46,15 @@ def held_karp(
 
     Parameters
     ----------
-    cost
-        ``(k, k)`` distance matrix F (need not be symmetric).
-    start, end
-        Fixed first and last nodes; equal for a closed tour.
-    time_limit
-        Seconds for the fill (``None``: no limit). Like a stop request, running out of time
-        abandons the fill between subset sizes and returns the greedy order as ``"feasible"``.
+    problem
+        One route (the costs need not be symmetric).
+    stop
+        Deadline (none by default) and stop requests: either abandons the fill between
+        blocks of one subset size and returns the nearest-neighbour order as ``"feasible"``.
     seed
         Ignored: the method is deterministic.
     incumbent
-        Receives the optimum. On a stop request the fill is abandoned between subset sizes
-        and a greedy nearest-neighbour order is returned as ``"feasible"``.
+        Receives the result.
 
     Returns
     -------
@@ -90,14 +83,12 @@ def held_karp(
     re-evaluating the minimum, so no predecessor table is stored. See ``models/held_karp.md``.
     """
     del seed
-    deadline = math.inf if time_limit is None else time.monotonic() + float(time_limit)
-    matrix = check_problem(cost, start, end)
-    trivial = trivial_result(matrix, start, end)
+    stop = stop or Stop()
+    trivial = trivial_result(problem)
     if trivial is not None:
-        if incumbent is not None:
-            incumbent.offer(trivial)
-        return trivial
-    tasks = task_nodes(matrix.shape[0], start, end)
+        return offered(trivial, incumbent)
+    matrix, start, end = problem.cost, problem.start, problem.end
+    tasks = problem.tasks
     t = len(tasks)
     if table_bytes(t) > MAX_TABLE_BYTES:
         need = table_bytes(t)
@@ -128,10 +119,11 @@ def held_karp(
         in_layer = masks[popcount == layer]
         for j in range(t):
             # Checked per (layer, j) block, each well under a second even at the size limit.
-            if (incumbent is not None and incumbent.stop_requested) or (
-                time.monotonic() > deadline
-            ):
-                return _greedy(matrix, start, end, incumbent)
+            if stop.expired():
+                route = problem.nearest_neighbour()
+                return offered(
+                    OrderResult.single(route, problem.length(route), FEASIBLE), incumbent
+                )
             with_j = in_layer[(in_layer >> j) & 1 == 1]
             previous = table[with_j ^ (1 << j)]  # (len, t): D(S \ {j}, i) for every i
             table[with_j, j] = (previous + c[:, j]).min(axis=1)
@@ -146,24 +138,7 @@ def held_karp(
         i = int(np.argmin(table[mask] + c[:, j]))
         order.append(i)
     sequence = (start, *(int(tasks[i]) for i in reversed(order)), end)
-    length = sequence_length(matrix, sequence)
+    length = problem.length(sequence)
     assert abs(length - length_dp) <= 1e-9 * max(1.0, length)  # the walk-back is consistent
-    result = OrderResult(sequence, length, OPTIMAL, lower_bound=length)
-    if incumbent is not None:
-        incumbent.offer(result)
-    return result
+    return offered(OrderResult.single(sequence, length, OPTIMAL, lower_bound=length), incumbent)
 
-
-def _greedy(matrix: np.ndarray, start: int, end: int, incumbent: Incumbent | None) -> OrderResult:
-    """Nearest-neighbour order: what an interrupted fill returns."""
-    unvisited = set(task_nodes(matrix.shape[0], start, end).tolist())
-    sequence, here = [start], start
-    while unvisited:
-        here = min(unvisited, key=lambda node: (matrix[here, node], node))
-        unvisited.remove(here)
-        sequence.append(here)
-    sequence.append(end)
-    result = OrderResult(tuple(sequence), sequence_length(matrix, sequence), FEASIBLE)
-    if incumbent is not None:
-        incumbent.offer(result)
-    return result

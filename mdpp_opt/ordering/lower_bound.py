@@ -6,14 +6,12 @@ the routing heuristic, and it bounds the CP-SAT model's objective from below.
 
 from __future__ import annotations
 
-import itertools
 import math
-import time
-from collections.abc import Callable
 
 import numpy as np
 
-from mdpp_opt.ordering.base import check_problem, task_nodes
+from mdpp_opt.ordering.problem import Problem, nearest_neighbour, sequence_length
+from mdpp_opt.ordering.stop import Stop
 
 # Subgradient schedule (Held, Wolfe & Crowder 1974; Volgenant & Jonker 1982): the step
 # multiplier starts at 2 and halves after this many iterations without a better bound.
@@ -23,8 +21,12 @@ _MIN_MULTIPLIER = 1e-4
 _MOMENTUM = 0.3
 
 
-def routing_bound_time(k: int) -> float:
-    """Seconds the routing solver spends on its bound, at most 20.
+DEFAULT_TIME_LIMIT = 1.0
+"""Seconds of subgradient iterations when the caller gives no deadline."""
+
+
+def bound_time(k: int) -> float:
+    """Seconds the bound is worth for ``k`` nodes, at most 20 (what the solvers give it).
 
     About 400 subgradient iterations, after which the bound has settled on random points (one
     iteration, a dense Prim over ``k`` nodes, measured at 1.1 ms for ``k = 100``, 21 ms for
@@ -115,49 +117,28 @@ def one_tree(
     return weight - 2.0 * float(pi.sum()), degree
 
 
-def _nearest_neighbour_length(cost: np.ndarray, start: int, end: int) -> float:
-    """Length of a greedy path start -> nearest unvisited ... -> end (an upper bound)."""
-    tasks = task_nodes(cost.shape[0], start, end)
-    unvisited = np.ones(cost.shape[0], dtype=bool)
-    unvisited[[start, end]] = False
-    length, here = 0.0, start
-    for _ in range(len(tasks)):
-        row = np.where(unvisited, cost[here], np.inf)
-        nxt = int(np.argmin(row))
-        length += float(cost[here, nxt])
-        unvisited[nxt] = False
-        here = nxt
-    return length + float(cost[here, end])
-
-
 def lower_bound(
-    cost: np.ndarray,
-    start: int,
-    end: int,
+    problem: Problem,
+    stop: Stop | None = None,
     *,
-    time_limit: float | None = 1.0,
     upper: float | None = None,
     max_iterations: int = 10_000,
-    should_stop: Callable[[], bool] | None = None,
 ) -> float:
     """A proven lower bound on the shortest order from ``start`` through every task to ``end``.
 
     Parameters
     ----------
-    cost
-        ``(k, k)`` non-negative costs. An asymmetric matrix is bounded through its symmetric
-        part ``min(c_ij, c_ji)`` (every route costs at least as much under it).
-    start, end
-        Fixed endpoints; equal for a closed tour.
-    time_limit
-        Seconds of subgradient iterations (``None``: only ``max_iterations`` stops it). The
-        bound only improves with time; any stopping point is valid.
+    problem
+        One route. An asymmetric matrix is bounded through its symmetric part
+        ``min(c_ij, c_ji)`` (every route costs at least as much under it).
+    stop
+        Deadline of the subgradient iterations (default :data:`DEFAULT_TIME_LIMIT` seconds) and
+        stop requests, polled every iteration. The bound only improves with time; any stopping
+        point is valid.
     upper
         Length of a known route (sharpens the step size); a nearest-neighbour route if omitted.
     max_iterations
         Hard cap on subgradient iterations.
-    should_stop
-        Polled every iteration; when it returns true (Ctrl-C) the best bound so far is returned.
 
     Returns
     -------
@@ -179,20 +160,19 @@ def lower_bound(
     ``pi`` follows the subgradient ``deg_T(i) - 2`` with Polyak steps
     ``t = lambda (U - w) / ||g||^2``. See ``models/lower_bound.md``.
     """
-    matrix = check_problem(cost, start, end)
-    k = matrix.shape[0]
-    if k - (1 if start == end else 2) <= 1:  # at most one task: the only route is optimal
-        tasks = task_nodes(k, start, end)
-        sequence = [start, *tasks.tolist(), end]
-        return float(sum(matrix[a, b] for a, b in itertools.pairwise(sequence)))
-    symmetric = np.minimum(matrix, matrix.T)
-    integral = bool(np.array_equal(symmetric, np.rint(symmetric)))
+    stop = (stop or Stop()).or_within(DEFAULT_TIME_LIMIT)
+    trivial = problem.trivial()
+    if trivial is not None:  # at most one task: the only route is optimal
+        return problem.length(trivial)
+    start, end, k = problem.start, problem.end, problem.size
+    matrix = problem.cost
+    symmetric = matrix if problem.symmetric else np.minimum(matrix, matrix.T)
+    integral = problem.integral
     forced = None if start == end else end
-    if start == end and k == 2:
-        return 0.0
     if upper is None:
-        upper = _nearest_neighbour_length(symmetric, start, end)
-    deadline = math.inf if time_limit is None else time.monotonic() + time_limit
+        upper = sequence_length(
+            symmetric, nearest_neighbour(symmetric, start, end, problem.tasks)
+        )
     # Put ``start`` last once, so that one_tree works on contiguous rows (no copy per iteration).
     order = np.concatenate([np.flatnonzero(np.arange(k) != start), [start]])
     where = np.empty(k, dtype=np.intp)
@@ -217,9 +197,7 @@ def lower_bound(
         norm = float(gradient @ gradient)
         if norm == 0.0 or best >= upper - 1e-12 * max(1.0, upper):
             break  # the 1-tree is a tour: the bound is the optimum
-        if multiplier < _MIN_MULTIPLIER or time.monotonic() > deadline:
-            break
-        if should_stop is not None and should_stop():
+        if multiplier < _MIN_MULTIPLIER or stop.expired():
             break
         direction = (1 - _MOMENTUM) * gradient + _MOMENTUM * previous
         step = multiplier * max(upper - weight, 1e-9 * max(1.0, upper)) / norm

@@ -22,7 +22,9 @@ from collections.abc import Callable
 import numpy as np
 
 from mdpp_opt.ordering import polish_kernel as kernel
-from mdpp_opt.ordering.candidates import candidate_lists
+from mdpp_opt.ordering.problem import Problem
+from mdpp_opt.ordering.result import Route
+from mdpp_opt.ordering.stop import Stop
 
 CHAIN_DEPTH = 5
 """Most 2-opt steps in one Lin-Kernighan chain (``0``: 2-opt and Or-opt only)."""
@@ -46,81 +48,67 @@ LOCAL_SEARCH_STEPS = 2000
 
 DRAW_BLOCK = 256
 """Kicks drawn from the random generator at a time: the draws, and so the result of a run with
-``max_iterations``, do not depend on how the kicks are batched."""
+a ``solution_limit``, do not depend on how the kicks are batched."""
 
 _EPS = kernel.EPS
 
 
-def is_symmetric(matrix: np.ndarray) -> bool:
-    """``np.allclose(matrix, matrix.T)``, by blocks of rows (no full-size temporaries)."""
-    n = len(matrix)
-    return all(
-        np.allclose(matrix[lo : lo + 512], matrix[:, lo : lo + 512].T) for lo in range(0, n, 512)
-    )
-
-
 def polish(
-    matrix: np.ndarray,
-    sequence: tuple[int, ...] | list[int],
+    problem: Problem,
+    sequence: Route | list[int],
+    stop: Stop | None = None,
     *,
-    deadline: float = math.inf,
     seed: int = 0,
-    max_iterations: int | None = None,
-    should_stop: Callable[[], bool] | None = None,
-    on_improvement: Callable[[tuple[int, ...], float], None] | None = None,
+    on_improvement: Callable[[Route, float], None] | None = None,
     offer_interval: float = 0.25,
-    symmetric: bool | None = None,
-    candidates: list[list[int]] | None = None,
-) -> tuple[int, ...]:
-    """Shorten ``sequence`` by iterated local search until ``deadline`` or ``max_iterations``.
+) -> Route:
+    """Shorten ``sequence`` by iterated local search until ``stop``.
 
     Parameters
     ----------
-    matrix
-        Symmetric float costs (an asymmetric matrix returns ``sequence`` unchanged).
+    problem
+        One route, symmetric costs (an asymmetric problem returns ``sequence`` unchanged).
     sequence
         Every node once from start to end; for a closed tour the start appears first and last.
-    deadline
-        ``time.monotonic()`` at which to stop.
+    stop
+        Deadline and stop requests (checked between batches of about :data:`BATCH_SECONDS`);
+        ``solution_limit``: kicks to try after the first local search (then, with no deadline
+        reached, the result repeats for a seed). Without a deadline or a limit it never ends
+        but on a request.
     seed
-        Seeds the kicks; with ``max_iterations`` (and no deadline reached) the result repeats.
-    max_iterations
-        Kicks to try after the first local search (``None``: until the deadline).
-    should_stop
-        Polled every iteration; ``True`` ends the search with the best route so far.
+        Seeds the kicks.
     on_improvement
         Called with a better route and its length, at most every ``offer_interval`` seconds.
-    symmetric
-        Whether ``matrix`` is symmetric, when the caller has checked (``None``: check here).
-    candidates
-        Every node's candidate list, nearest first, when the caller has them (``None``:
-        :func:`~mdpp_opt.ordering.candidates.candidate_lists`).
 
     Returns
     -------
     tuple of int
-        A route with the same ends, never longer than ``sequence``.
+        A route with the same ends, never longer than ``sequence``. When the compiled kernel
+        is not ready by the deadline (a first run after installation,
+        :func:`~mdpp_opt.ordering.polish_kernel.ready`), ``sequence`` itself.
     """
+    stop = stop or Stop()
     original = tuple(int(v) for v in sequence)
-    d = np.ascontiguousarray(matrix, dtype=np.float64)
+    d = np.ascontiguousarray(problem.cost)
     closed = len(original) > 1 and original[0] == original[-1]
     cycle = list(original[:-1]) if closed else list(original)
     n = len(cycle)
-    if n < 8 or not (is_symmetric(d) if symmetric is None else symmetric):
+    if n < 8 or not problem.symmetric:
         return original
     if sorted(cycle) != list(range(n)):
         raise ValueError("the route must visit every node of the matrix once")
+    if not kernel.ready(None if not stop.timed else stop.remaining()):
+        return original
     start, end = original[0], original[-1]
     fa, fb = (-1, -1) if closed else (end, start)  # the arc no move may remove
-    near = _candidate_array(candidate_lists(d) if candidates is None else candidates)
+    near = _candidate_array(problem.candidates)
     tour = np.asarray(cycle, dtype=np.int64)
     pos = np.empty(n, dtype=np.int64)
     pos[tour] = np.arange(n)
     work = kernel.workspace(n, near.shape[1], CHAIN_DEPTH)
     original_length = _length(d, original)
 
-    def stopping() -> bool:
-        return time.monotonic() >= deadline or (should_stop is not None and should_stop())
+    stopping = stop.expired
 
     work.queue[:] = np.arange(n)
     work.queue_state[:] = (0, n)
@@ -152,7 +140,7 @@ def polish(
     span = max(1, (n - 2) // 3 if n <= GLOBAL_KICK_MAX_NODES else min(KICK_SPAN, (n - 2) // 3))
     draws = _KickDraws(np.random.default_rng(seed), n, span)
     batch = 8
-    left = math.inf if max_iterations is None else int(max_iterations)
+    left = math.inf if stop.solution_limit is None else int(stop.solution_limit)
     while left > 0 and not stopping():
         size = int(min(batch, left))
         began = time.monotonic()

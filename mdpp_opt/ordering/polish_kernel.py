@@ -3,8 +3,11 @@
 :mod:`mdpp_opt.ordering.polish` drives these; the moves, their order and the acceptance rule
 are written down in ``models/routing.md`` ("Polishing the route"). Everything here works on
 numpy arrays so that numba can compile it (``cache=True``: once per installation, then loaded
-from ``__pycache__``); the entry points release the GIL, so runs in separate threads use
-separate cores:
+from the cache, see :func:`_cache_location`); the entry points release the GIL, so runs in
+separate threads use separate cores. Nothing is compiled at import: :func:`warm_up` compiles
+(or loads) everything in a background thread, started by the routing solver as soon as it
+knows it will polish, so the compile overlaps OR-Tools' first phase; :func:`ready` waits for it
+no longer than the caller's deadline allows:
 
 ``tour``, ``pos``
     The cycle (``tour[q]`` is the node at position ``q``) and its inverse (``pos[v]``).
@@ -23,10 +26,49 @@ A move returns the number of nodes it wrote to ``work.touched`` (``0``: no move)
 
 from __future__ import annotations
 
+import os
+import tempfile
+import threading
+from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
 from numba import njit
+from numba.core import config as numba_config
+
+
+def _writable(directory: Path) -> bool:
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        tempfile.TemporaryFile(dir=directory).close()
+    except OSError:
+        return False
+    return True
+
+
+def _cache_location() -> None:
+    """Make sure numba has somewhere to cache the compiled kernel.
+
+    numba caches beside the source (``__pycache__``) and, when the package directory is
+    read-only (a site-packages install), in the per-user cache directory
+    (``~/.cache/numba``); when neither can be written (a read-only home in a container) it
+    refuses ``cache=True`` at import. Then the cache goes to a per-user folder under the
+    temporary directory instead. A ``NUMBA_CACHE_DIR`` the user set is left alone.
+    """
+    if numba_config.CACHE_DIR:
+        return
+    if _writable(Path(__file__).parent / "__pycache__"):
+        return
+    home = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    if _writable(Path(home) / "numba"):
+        return
+    uid = os.getuid() if hasattr(os, "getuid") else "user"
+    fallback = Path(tempfile.gettempdir()) / f"mdpp-opt-numba-{uid}"
+    if _writable(fallback):
+        numba_config.CACHE_DIR = str(fallback)
+
+
+_cache_location()
 
 EPS = 1e-10
 """Gains at or below this are no gains (float noise)."""
@@ -485,12 +527,13 @@ def kicks(d, near, tour, pos, fa, fb, depth, work, draws, best, state):
 
 def _compile() -> None:
     """Compile every entry point (or load it from numba's cache) on a tiny problem, with the
-    argument types the polish uses: at import, so that no solver's time limit pays for it (a
-    first compile takes about 15 s, a load from the cache about 0.3 s)."""
+    argument types the polish uses (a first compile takes about 15 s, a load from the cache
+    about 0.3 s)."""
     n = 9
     angles = 2 * np.pi * np.arange(n) / n
     points = np.column_stack([np.cos(angles), np.sin(angles)])
     d = np.sqrt(((points[:, None, :] - points[None, :, :]) ** 2).sum(axis=2))
+    d.flags.writeable = False  # as Problem.cost is: numba compiles read-only arrays apart
     near = np.argsort(d + np.diag(np.full(n, np.inf)), axis=1)[:, :3].astype(np.int64)
     tour = (np.arange(n, dtype=np.int64) * 4) % n  # 0 4 8 3 7 ...: far from the circle
     pos = np.empty(n, dtype=np.int64)
@@ -504,4 +547,45 @@ def _compile() -> None:
     kicks(d, near, tour, pos, -1, -1, 2, work, draws, tour.copy(), state)
 
 
-_compile()
+_compiled = threading.Event()
+_warm_lock = threading.Lock()
+_warm_thread: list[threading.Thread] = []
+_warm_failure: list[BaseException] = []
+
+
+def warm_up() -> None:
+    """Start compiling (or loading) the kernel in a background thread; return at once.
+
+    Idempotent: later calls, and calls once it is ready, do nothing.
+    """
+    with _warm_lock:
+        if _warm_thread:
+            return
+
+        def work() -> None:
+            try:
+                _compile()
+            except BaseException as exc:  # re-raised by ready() in the caller's thread
+                _warm_failure.append(exc)
+            finally:
+                _compiled.set()
+
+        thread = threading.Thread(target=work, name="mdpp-polish-compile", daemon=True)
+        _warm_thread.append(thread)
+        thread.start()
+
+
+def ready(timeout: float | None = None) -> bool:
+    """Whether the kernel is compiled, waiting up to ``timeout`` seconds (``None``: until it
+    is); starts :func:`warm_up` if nobody has.
+
+    Raises
+    ------
+    BaseException
+        Whatever the compile raised.
+    """
+    warm_up()
+    done = _compiled.wait(timeout)
+    if done and _warm_failure:
+        raise _warm_failure[0]
+    return done

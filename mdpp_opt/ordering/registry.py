@@ -1,5 +1,15 @@
 """The ordering solvers by name: a static list for argument parsers, imports on first use.
 
+Every solver has the signature::
+
+    solver(problem: Problem, stop: Stop | None = None, *, seed: int = 0,
+           incumbent: Incumbent | None = None) -> OrderResult
+
+(:mod:`~mdpp_opt.ordering.problem`, :mod:`~mdpp_opt.ordering.stop`,
+:mod:`~mdpp_opt.ordering.result`): ``stop`` without a deadline leaves the solver's own
+default time limit (none for the exact ``enumerate`` and ``held-karp``); ``incumbent``
+receives every improving result, so an interrupted search loses nothing.
+
 Importing this module imports no solver (and so neither OR-Tools nor numba): ``mdpp --help``
 and the commands that never order anything stay fast. :func:`get_solver` imports a solver's
 module the first time it is asked for.
@@ -14,14 +24,14 @@ from typing import TYPE_CHECKING
 from mdpp_opt.errors import SolverError
 
 if TYPE_CHECKING:
-    from mdpp_opt.ordering.base import OrderResult
+    from mdpp_opt.ordering.result import OrderResult
 
 Solver = Callable[..., "OrderResult"]
 
 _MODULES: dict[str, tuple[str, str]] = {
     "auto": ("mdpp_opt.ordering.auto", "auto"),
     "enumerate": ("mdpp_opt.ordering.enumeration", "enumerate_orders"),
-    "cp-sat": ("mdpp_opt.ordering.cp_sat", "cp_sat"),
+    "cp-sat": ("mdpp_opt.ordering.auto", "hinted_cp_sat"),
     "held-karp": ("mdpp_opt.ordering.held_karp", "held_karp"),
     "routing": ("mdpp_opt.ordering.routing", "routing"),
 }

@@ -14,7 +14,6 @@ The chain trick needs a symmetric matrix (reversing a chain must not change its 
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -22,11 +21,12 @@ import numpy as np
 from ortools.constraint_solver import pywrapcp, routing_enums_pb2
 
 from mdpp_opt.ordering.candidates import nearest
+from mdpp_opt.ordering.problem import ROUTING_RESOLUTION, Problem
+from mdpp_opt.ordering.result import Route
+from mdpp_opt.ordering.stop import Stop
 
 REGION_SIZE = 80
 """Nodes freed per step (measured best of 30-200 on 1,000 random points, see models/routing.md)."""
-
-VARY_SIZE = False
 
 SUB_TIME = 0.03
 """Seconds of guided local search per region."""
@@ -161,53 +161,53 @@ def solve_subproblem(
 
 
 def improve_by_regions(
-    matrix: np.ndarray,
-    integers: np.ndarray,
-    route: np.ndarray,
+    problem: Problem,
+    route: Route,
+    stop: Stop,
     *,
-    deadline: float,
     seed: int = 0,
     region_size: int = REGION_SIZE,
     sub_time: float = SUB_TIME,
-    max_steps: int | None = None,
     sub_solution_limit: int | None = None,
-    should_stop: Callable[[], bool] | None = None,
-    on_improvement: Callable[[np.ndarray, float], None] | None = None,
-) -> np.ndarray:
-    """Shorten ``route`` region by region until ``deadline`` (``time.monotonic()``).
+    on_improvement: Callable[[Route, float], None] | None = None,
+) -> Route:
+    """Shorten ``route`` region by region until ``stop``.
 
     Parameters
     ----------
-    matrix
-        Symmetric float costs (lengths are compared in them).
-    integers
-        The same costs as OR-Tools integers.
+    problem
+        One open route (every node once), symmetric costs; lengths are compared in the float
+        costs, OR-Tools searches the :data:`~mdpp_opt.ordering.problem.ROUTING_RESOLUTION`
+        integers.
     route
-        Every node once, fixed first and last node.
-    deadline
-        Monotonic time at which to stop.
+        The route to improve (fixed first and last node).
+    stop
+        Deadline and stop requests (polled between steps, each lasts about ``sub_time``);
+        ``solution_limit``: stop after that many steps. With ``sub_solution_limit`` too (each
+        step bounded by a number of solutions instead of ``sub_time``) and no deadline, the
+        whole search is repeatable.
     seed
         Order in which region centres are visited (a fresh random permutation each round).
     region_size, sub_time
         Nodes freed per step and seconds of search per step.
-    max_steps
-        Stop after this many steps; with ``sub_solution_limit`` (each step bounded by a number
-        of solutions instead of ``sub_time``) the whole search is repeatable.
-    should_stop
-        Polled between steps (each lasts about ``sub_time``).
+    sub_solution_limit
+        Bound each step by this many OR-Tools solutions instead of by ``sub_time``.
     on_improvement
         Called with the new route and its length after each improvement.
 
     Returns
     -------
-    numpy.ndarray
+    tuple of int
         The improved route (never longer than ``route``).
     """
+    matrix = problem.cost
+    integers, _ = problem.integer_costs(ROUTING_RESOLUTION)
+    max_steps = stop.solution_limit
+    route = np.asarray(route, dtype=np.intp)
     k = len(route)
-    route = route.copy()
     size = min(region_size, k - 2)
     if size < 3:
-        return route
+        return tuple(map(int, route))
     # Each node, then its size - 1 nearest others, nearest first (so prefixes are nearest).
     near = np.column_stack([np.arange(k), nearest(matrix, size - 1)])
     position = np.empty(k, dtype=np.intp)
@@ -216,22 +216,17 @@ def improve_by_regions(
     rng = np.random.default_rng(seed)
     centres = rng.permutation(k)
     step = 0
-    while time.monotonic() < deadline and (max_steps is None or step < max_steps):
-        if should_stop is not None and should_stop():
-            break
+    while not stop.expired() and (max_steps is None or step < max_steps):
         centre = centres[step % k]
         step += 1
         if step % k == 0:
             centres = rng.permutation(k)
-        # Region sizes vary (a third to all of ``size``): a search stuck for one size often
-        # moves on at another.
-        count = int(rng.integers(max(3, size // 3), size + 1)) if VARY_SIZE else size
-        free = np.unique(position[near[centre, :count]])
+        free = np.unique(position[near[centre]])
         free = free[(free > 0) & (free < k - 1)]  # the route's own ends never move
         if len(free) < 2:
             continue
         sub = subproblem(k, free)
-        remaining = deadline - time.monotonic()
+        remaining = stop.remaining()
         candidate = solve_subproblem(
             integers,
             route,
@@ -248,5 +243,5 @@ def improve_by_regions(
             route, current = candidate, length
             position[route] = np.arange(k)
             if on_improvement is not None:
-                on_improvement(route, current)
-    return route
+                on_improvement(tuple(map(int, route)), current)
+    return tuple(map(int, route))
