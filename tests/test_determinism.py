@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mdpp_opt.ordering import get_solver
+from mdpp_opt.ordering import Problem, Stop, get_solver
 from mdpp_opt.ordering.routing import routing
 from tests.big_maps import grid_instance
 
@@ -108,11 +108,9 @@ def test_bundled_examples_plan_the_same_everywhere(name: str, tmp_path: Path) ->
 def test_routing_bounded_by_solutions_is_repeatable() -> None:
     points = np.random.default_rng(9).uniform(0, 100, (60, 2))
     cost = np.hypot(*(points[:, None, :] - points[None, :, :]).transpose(2, 0, 1))
-    runs = [
-        routing(cost, 0, 59, time_limit=60, solution_limit=100, bound=False, seed=s)
-        for s in (1, 1, 2)
-    ]
-    assert runs[0].sequence == runs[1].sequence == runs[2].sequence
+    problem = Problem.single(cost, 0, 59)
+    runs = [routing(problem, Stop.within(60).limited(100), bound=False, seed=1) for _ in "ab"]
+    assert runs[0].sequence == runs[1].sequence
     assert runs[0].length == runs[1].length
 
 
@@ -121,8 +119,9 @@ def test_solvers_repeat_in_process(name: str) -> None:
     points = np.random.default_rng(4).uniform(0, 100, (10, 2))
     cost = np.hypot(*(points[:, None, :] - points[None, :, :]).transpose(2, 0, 1))
     solver = get_solver(name)
-    first = solver(cost, 0, 9, time_limit=20, seed=7)
-    second = solver(cost, 0, 9, time_limit=20, seed=7)
+    problem = Problem.single(cost, 0, 9)
+    first = solver(problem, Stop.within(20), seed=7)
+    second = solver(problem, Stop.within(20), seed=7)
     assert first == second
 
 

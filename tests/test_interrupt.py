@@ -7,6 +7,7 @@ stage line that announces the phase they want to interrupt, instead of guessing 
 
 from __future__ import annotations
 
+import importlib
 import json
 import os
 import re
@@ -21,8 +22,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mdpp_opt.ordering import SOLVER_NAMES, get_solver
-from mdpp_opt.ordering.base import Incumbent
+from mdpp_opt.ordering import SOLVER_NAMES, Incumbent, Problem, Stop, StopRequest, get_solver
 from tests.big_maps import grid_instance
 
 pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
@@ -81,24 +81,29 @@ def workdir(tmp_path: Path) -> Iterator[Path]:
     yield tmp_path
 
 
-# solver -> (tasks, seconds to let the search run after it was announced). cp-sat first
-# spends ~1.5 s on its routing hint and bound for 80 tasks: 3 s puts the interrupt inside the
-# CP-SAT search itself, where OR-Tools' own SIGINT handler once aborted the process.
-SEARCHES = {"routing": (300, 1.0), "cp-sat": (80, 3.0), "held-karp": (21, 0.5)}
+# solver -> (tasks, the stderr line after which the search is well under way, seconds to let
+# it run after that line). cp-sat first spends ~1.5 s on its routing hint and bound for 80
+# tasks: 3 s puts the interrupt inside the CP-SAT search itself, where OR-Tools' own SIGINT
+# handler once aborted the process. Held-Karp at 21 tasks is interrupted as its fill reaches
+# the 12-task subsets (-vv logs each size): the larger half of the table is still to come, so
+# the interrupt lands inside the fill however fast the machine.
+SEARCHES = {
+    "routing": (300, "ordering 300 tasks", 1.0),
+    "cp-sat": (80, "ordering 80 tasks", 3.0),
+    "held-karp": (21, "paths through 12 of 21 tasks", 0.0),
+}
 
 
 @pytest.mark.parametrize("solver", sorted(SEARCHES))
 def test_ctrl_c_during_the_search_writes_the_best_plan(workdir: Path, solver: str) -> None:
-    tasks, wait = SEARCHES[solver]
+    tasks, line, wait = SEARCHES[solver]
     instance = grid_instance(tasks, 5)
     (workdir / "big.json").write_text(json.dumps(instance))
     argv = ["solve", "big.json", "--solver", solver, "--time-limit", "60", "-o", "plan.json"]
-    run = Running([*argv, "--verbose", "--quiet"], workdir)
-    run.wait_for(f"ordering {tasks} tasks", timeout=90)
+    run = Running([*argv, "-vv", "--quiet"], workdir)
+    run.wait_for(line, timeout=90)
     time.sleep(wait)  # let the search run for a while
     code, latency = run.interrupt(timeout=15)
-    if code == 0 and solver == "held-karp":
-        pytest.skip("held-karp finished before the interrupt arrived")
     assert code == 130, run.lines
     assert latency < 3.0, f"took {latency:.2f} s to stop"
     assert [m for m in run.messages() if m] == ["interrupted: wrote the best plan found so far"]
@@ -118,42 +123,40 @@ def test_ctrl_c_during_the_geometry_writes_nothing(workdir: Path) -> None:
     run.wait_for("building visibility graph", timeout=90)
     time.sleep(0.3)
     code, latency = run.interrupt(timeout=15)
-    if any("ordering" in line for line in run.lines):
-        pytest.skip("the geometry finished before the interrupt arrived")
+    # The geometry of 1,600 obstacles takes seconds: the interrupt lands inside it.
+    assert not any("ordering" in line for line in run.lines), run.lines
     assert code == 130, run.lines
     assert latency < 3.0, f"took {latency:.2f} s to stop"
     assert run.messages() == ["interrupted: nothing written"], run.lines
     assert sorted(os.listdir(workdir)) == ["maze.json"]
 
 
-def test_second_ctrl_c_aborts_without_a_plan(workdir: Path) -> None:
-    (workdir / "big.json").write_text(json.dumps(grid_instance(300, 5)))
-    run = Running(
-        [
-            "solve",
-            "big.json",
-            "--solver",
-            "routing",
-            "--time-limit",
-            "60",
-            "-o",
-            "plan.json",
-            "--verbose",
-        ],
-        workdir,
-    )
-    run.wait_for("ordering 300 tasks", timeout=90)
-    run.process.send_signal(signal.SIGINT)
-    run.process.send_signal(signal.SIGINT)
-    code = run.process.wait(15)
-    run._reader.join(5)
-    assert code == 130, run.lines
-    assert not any("Traceback" in line for line in run.lines), run.lines
-    # Whichever press won the race, the directory holds a whole plan or none, never a part.
-    names = sorted(os.listdir(workdir))
-    assert names in (["big.json"], ["big.json", "plan.json"])
-    if "plan.json" in names:
-        assert sorted(json.loads((workdir / "plan.json").read_text())["order"]) == list(range(300))
+def test_second_ctrl_c_aborts_without_a_plan(
+    workdir: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The first Ctrl-C asks the search for its best; a second one, while the search is still
+    stopping, abandons the plan. Both presses are sent from inside the running search, so
+    the second always lands before anything could be written."""
+    from mdpp_opt import cli
+
+    real = get_solver("routing")
+
+    def pressed_twice(problem: Problem, stop: Stop, **options: object) -> object:
+        os.kill(os.getpid(), signal.SIGINT)  # the CLI's handler sets the stop request
+        while not stop.requested:
+            time.sleep(0.01)
+        os.kill(os.getpid(), signal.SIGINT)  # the second press raises KeyboardInterrupt here
+        time.sleep(5)
+        return real(problem, stop, **options)
+
+    # The module, not the function the package exports under the same name.
+    solve_module = importlib.import_module("mdpp_opt.solve")
+    monkeypatch.setattr(solve_module, "get_solver", lambda name: pressed_twice)
+    (workdir / "big.json").write_text(json.dumps(grid_instance(60, 3)))
+    code = cli.main(["solve", str(workdir / "big.json"), "-o", str(workdir / "plan.json")])
+    assert code == 130
+    assert capsys.readouterr().err.strip().splitlines() == ["interrupted: nothing written"]
+    assert sorted(os.listdir(workdir)) == ["big.json"]
 
 
 def euclidean(points: np.ndarray) -> np.ndarray:
@@ -168,11 +171,12 @@ BUSY_SIZES = {"routing": 400, "held-karp": 23, "cp-sat": 120, "auto": 400}
 def test_every_solver_stops_promptly_and_returns_a_route(name: str) -> None:
     k = BUSY_SIZES[name]
     cost = euclidean(np.random.default_rng(k).uniform(0, 100, (k, 2)))
-    incumbent = Incumbent()
+    incumbent, request = Incumbent(), StopRequest()
     incumbent.start_search()
     started = time.monotonic()
-    threading.Timer(0.5, incumbent.request_stop).start()
-    result = get_solver(name)(cost, 0, k - 1, time_limit=60, incumbent=incumbent)
+    threading.Timer(0.5, request.set).start()
+    stop = Stop.within(60) | Stop(requests=(request,))
+    result = get_solver(name)(Problem.single(cost, 0, k - 1), stop, incumbent=incumbent)
     elapsed = time.monotonic() - started
     assert elapsed < 0.5 + 3.5, f"{name} took {elapsed:.2f} s to honour the stop"
     assert result.status == "feasible"
@@ -186,10 +190,10 @@ def test_stop_before_the_search_raises_instead_of_planning() -> None:
     from mdpp_opt.solve import solve
 
     instance = load_instance(Path(__file__).parents[1] / "instances" / "paper.json")
-    incumbent = Incumbent()
-    incumbent.request_stop()
+    request = StopRequest()
+    request.set()
     with pytest.raises(SearchInterrupted, match="nothing written"):
-        solve(instance, incumbent=incumbent)
+        solve(instance, incumbent=Incumbent(), stop=Stop(requests=(request,)))
 
 
 @pytest.mark.parametrize("k", [300, 1200])
@@ -197,19 +201,18 @@ def test_routing_stopped_before_its_first_route_still_answers(
     k: int, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """A stop that lands while the model is built skips OR-Tools: a greedy route, at once."""
-    import importlib
-
-    routing_module = importlib.import_module("mdpp_opt.ordering.routing")
+    import mdpp_opt.ordering.routing as routing_module
 
     def no_search(*args: object) -> None:
         raise AssertionError("OR-Tools searched after the stop request")
 
-    monkeypatch.setattr(routing_module, "_solve_interruptibly", no_search)
+    monkeypatch.setattr(routing_module, "run_cancellable", no_search)
     cost = euclidean(np.random.default_rng(k).uniform(0, 100, (k, 2)))
-    incumbent = Incumbent()
+    incumbent, request = Incumbent(), StopRequest()
     incumbent.start_search()
-    incumbent.request_stop()
-    result = get_solver("routing")(cost, 0, k - 1, time_limit=60, incumbent=incumbent)
+    request.set()
+    stop = Stop.within(60) | Stop(requests=(request,))
+    result = get_solver("routing")(Problem.single(cost, 0, k - 1), stop, incumbent=incumbent)
     assert result.status == "feasible"
     assert sorted(result.sequence[1:-1]) == list(range(1, k - 1))
     assert incumbent.best == result
@@ -227,7 +230,7 @@ def test_ctrl_c_without_an_incumbent_raises_keyboard_interrupt(name: str) -> Non
     try:
         timer.start()
         with pytest.raises(KeyboardInterrupt):
-            get_solver(name)(cost, 0, k - 1, time_limit=30)
+            get_solver(name)(Problem.single(cost, 0, k - 1), Stop.within(30))
     finally:
         timer.cancel()
         signal.signal(signal.SIGINT, previous)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import logging
+
 import numpy as np
 
 from mdpp_opt.errors import SolverError
@@ -15,6 +17,8 @@ from mdpp_opt.ordering.result import (
     trivial_result,
 )
 from mdpp_opt.ordering.stop import Stop
+
+logger = logging.getLogger(__name__)
 
 MAX_TABLE_BYTES = 2**30
 """The DP table (and its largest temporary) may take at most this much memory (1 GiB: 21
@@ -116,6 +120,7 @@ def held_karp(
     for bit in range(t):
         popcount += ((masks >> bit) & 1).astype(np.int8)
     for layer in range(2, t + 1):
+        logger.debug("held-karp: paths through %d of %d tasks", layer, t)
         in_layer = masks[popcount == layer]
         for j in range(t):
             # Checked per (layer, j) block, each well under a second even at the size limit.
