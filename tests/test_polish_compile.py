@@ -1,0 +1,114 @@
+"""The compiled polish: cached wherever the package is installed, never waited for past a
+deadline, never compiled for small work."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import mdpp_opt
+from mdpp_opt.ordering import Problem, Stop
+from mdpp_opt.ordering import polish_kernel as kernel
+
+PACKAGE = Path(mdpp_opt.__file__).parent
+
+# Compile (or load) the kernel in a fresh process and report where numba cached it and
+# whether the kernel's entry points were loaded from that cache.
+PROBE = """
+import json, sys
+from mdpp_opt.ordering import polish_kernel as kernel
+kernel.ready()
+hits = sum(sum(f.stats.cache_hits.values()) for f in (kernel.kicks, kernel.local_search))
+print(json.dumps({"hits": hits, "package": kernel.__file__}))
+"""
+
+
+def installed_read_only(tmp_path: Path) -> Path:
+    """A copy of the package where nothing can be cached beside the source, as in a
+    site-packages directory the user may not write (``__pycache__`` is a file: root ignores
+    permission bits, but nobody can create files inside a file)."""
+    site = tmp_path / "site"
+    shutil.copytree(PACKAGE, site / "mdpp_opt", ignore=shutil.ignore_patterns("__pycache__"))
+    for folder in (site / "mdpp_opt", site / "mdpp_opt" / "ordering"):
+        (folder / "__pycache__").write_text("not a directory")
+    return site
+
+
+def probe(site: Path, env: dict[str, str]) -> dict[str, object]:
+    full = {**os.environ, **env, "PYTHONPATH": str(site), "PYTHONDONTWRITEBYTECODE": "1"}
+    full.pop("NUMBA_CACHE_DIR", None)
+    done = subprocess.run(
+        [sys.executable, "-c", PROBE],
+        capture_output=True,
+        text=True,
+        env=full,
+        check=True,
+        cwd=site.parent,  # not the development tree, which "-c" would put first on sys.path
+    )
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def cached_files(folder: Path) -> list[Path]:
+    return [p for p in folder.rglob("*") if p.suffix in (".nbi", ".nbc")]
+
+
+def test_read_only_package_caches_in_the_user_cache_directory(tmp_path: Path) -> None:
+    site = installed_read_only(tmp_path)
+    env = {"XDG_CACHE_HOME": str(tmp_path / "cache"), "HOME": str(tmp_path / "home")}
+    first = probe(site, env)
+    assert first["package"].startswith(str(site))  # the copy, not the development tree
+    assert cached_files(tmp_path / "cache" / "numba")
+    again = probe(site, env)
+    assert again["hits"] > 0  # the second process loaded the kernel instead of compiling
+
+
+@pytest.mark.slow
+def test_no_writable_cache_directory_falls_back_to_the_temporary_directory(
+    tmp_path: Path,
+) -> None:
+    site = installed_read_only(tmp_path)
+    (tmp_path / "blocked").write_text("a file, so no cache directory can be made below it")
+    env = {
+        "XDG_CACHE_HOME": str(tmp_path / "blocked" / "cache"),
+        "HOME": str(tmp_path / "blocked" / "home"),
+        "TMPDIR": str(tmp_path / "tmp"),
+    }
+    (tmp_path / "tmp").mkdir()
+    probe(site, env)  # before the fallback numba refused cache=True: the import failed
+    assert cached_files(tmp_path / "tmp")
+    assert probe(site, env)["hits"] > 0
+
+
+def test_routing_never_waits_for_the_compile_past_its_deadline(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """On a cold cache the compile (about 15 s) may outlast the search: the routing solver
+    waits for it only as long as its deadline allows, then returns OR-Tools' route."""
+    import mdpp_opt.ordering.portfolio as portfolio
+    from mdpp_opt.ordering.routing import routing
+
+    waited: list[float | None] = []
+
+    def still_compiling(timeout: float | None = None) -> bool:
+        waited.append(timeout)
+        return False
+
+    def no_polish(*args: object, **kwargs: object) -> None:
+        raise AssertionError("polished before the kernel was ready")
+
+    monkeypatch.setattr(kernel, "warm_up", lambda: None)
+    monkeypatch.setattr(kernel, "ready", still_compiling)
+    monkeypatch.setattr(portfolio, "polish", no_polish)
+    points = np.random.default_rng(2).uniform(0, 100, (80, 2))
+    cost = np.hypot(*(points[:, None, :] - points[None, :, :]).transpose(2, 0, 1))
+    limit = 1.0
+    result = routing(Problem.single(cost, 0, 79), Stop.within(limit), bound=False)
+    assert sorted(result.sequence[1:-1]) == list(range(1, 79))
+    assert waited and all(t is not None and 0 <= t <= limit for t in waited)
