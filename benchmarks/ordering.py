@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mdpp_opt.ordering import get_solver
+from mdpp_opt.ordering import Problem, Stop, get_solver
 from mdpp_opt.ordering.lower_bound import lower_bound
 from mdpp_opt.ordering.metric import metric_cost
 from mdpp_opt.readers.tsplib import read_optima, read_tsplib
@@ -86,7 +86,7 @@ def tsplib_part(quick: bool) -> None:
             say("## TSPLIB 439-783 nodes: routing, 30 s each")
         cost, start, end = tsplib_problem(name)
         began = time.perf_counter()
-        result = get_solver(solver)(cost, start, end, time_limit=limit)
+        result = get_solver(solver)(Problem.single(cost, start, end), Stop.within(limit))
         seconds = time.perf_counter() - began
         gap = 100 * (result.length - optima[name]) / optima[name]
         rows.append((name, gap, result.status, seconds))
@@ -176,13 +176,15 @@ def run_ortools_plain(
 ) -> list[int]:
     from ortools.constraint_solver import pywrapcp, routing_enums_pb2
 
-    from mdpp_opt.ordering.routing import integer_costs
+    from mdpp_opt.ordering.problem import ROUTING_RESOLUTION
 
     k = cost.shape[0]
     manager = pywrapcp.RoutingIndexManager(k, 1, [start], [end])
     model = pywrapcp.RoutingModel(manager)
     model.SetArcCostEvaluatorOfAllVehicles(
-        model.RegisterTransitMatrix(integer_costs(cost)[0].tolist())
+        model.RegisterTransitMatrix(
+            Problem.single(cost, start, end).integer_costs(ROUTING_RESOLUTION)[0].tolist()
+        )
     )
     params = pywrapcp.DefaultRoutingSearchParameters()
     if guided:  # the settings OR-Tools' TSP guide recommends
@@ -200,7 +202,8 @@ def run_ortools_plain(
 
 
 def run_mdpp(cost: np.ndarray, start: int, end: int, seconds: float) -> list[int]:
-    return list(get_solver("routing")(cost, start, end, time_limit=seconds, bound=False).sequence)
+    problem = Problem.single(cost, start, end)
+    return list(get_solver("routing")(problem, Stop.within(seconds), bound=False).sequence)
 
 
 PEERS: dict[str, Callable[[np.ndarray, int, int, float], list[int]]] = {
@@ -234,7 +237,7 @@ def peers_part(k: int, seconds: float, skip: set[str], seed: int) -> None:
         results[name] = (path_length(cost, path), took)
     best = min(length for length, _ in results.values())
     bound_began = time.perf_counter()
-    bound = lower_bound(cost, start, end, time_limit=seconds, upper=best)
+    bound = lower_bound(Problem.single(cost, start, end), Stop.within(seconds), upper=best)
     bound_took = time.perf_counter() - bound_began
     say(f"{'solver':24} {'length':>10} {'/ best':>7} {'/ mdpp':>7} {'gap to bound %':>14} {'s':>6}")
     ours = results.get("mdpp routing", (float("nan"), 0))[0]

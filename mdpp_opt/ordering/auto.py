@@ -13,17 +13,16 @@ from mdpp_opt.ordering.result import FEASIBLE, OPTIMAL, Incumbent, OrderResult
 from mdpp_opt.ordering.stop import Stop
 
 ENUMERATE_MAX_TASKS = 6
-"""Up to here enumeration (the paper's method) is the fastest exact solver (0.6 ms at 6 tasks;
-Held-Karp overtakes it at 7: 1.4 ms against 4 ms)."""
+"""Up to here enumeration (the paper's method) is the fastest exact solver; Held-Karp
+overtakes it at 7 tasks (figures: ``benchmarks/results/constants.md``)."""
 
 HELD_KARP_MAX_TASKS = 17
-"""Up to here Held-Karp is the fastest exact solver (0.12 s at 16 tasks, 0.68 s at 18, when
-CP-SAT with its routing hint needs about 0.5-0.6 s whatever the size)."""
+"""Up to here Held-Karp is the fastest exact solver; above it CP-SAT with its routing hint,
+whose time hardly grows with the size, is faster."""
 
 CP_SAT_MAX_NODES = 200
-"""Up to here ``auto`` runs routing and then tries to prove its route optimal with CP-SAT
-(random 60-node problems are proven in 3-8 s, TSPLIB kroA100 in 36 s); above it CP-SAT rarely
-improves on the hint within minutes, so routing gets all the time."""
+"""Up to here ``auto`` runs routing and then tries to prove its route optimal with CP-SAT;
+above it CP-SAT rarely improves on the hint within minutes, so routing gets all the time."""
 
 PROOF_DEFAULT_TIME = 30.0
 """Seconds ``auto`` allows for routing plus proof when the caller gives no limit."""
@@ -37,13 +36,12 @@ PROOF_LIKELY_NODES = 80
 
 ROUTING_SHARE_LARGE = 0.5
 """The routing share above :data:`PROOF_LIKELY_NODES`: there CP-SAT's own improvements are slower
-than routing's (random 80 nodes, 10 s: CP-SAT from a 1 s hint 7,215, routing alone 7,095), so
-routing gets half and CP-SAT the rest, for its bound and any improvement."""
+than routing's, so routing gets half and CP-SAT the rest, for its bound and any improvement."""
 
 PROOF_RARE_NODES = 110
-"""Above this many nodes CP-SAT proved none of the TSPLIB instances (<= 200 nodes) in the 5 s it
-had at 10 s (the largest it proved were rd100, eil101, lin105 and pr107), so routing gets
-:data:`ROUTING_SHARE_RARE` of the time to find the optimum, and CP-SAT the rest for its bound."""
+"""Above this many nodes CP-SAT proved none of the TSPLIB instances (<= 200 nodes) in the time
+it had at 10 s, so routing gets :data:`ROUTING_SHARE_RARE` of the time to find the optimum, and
+CP-SAT the rest for its bound."""
 
 ROUTING_SHARE_RARE = 0.8
 

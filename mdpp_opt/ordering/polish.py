@@ -36,9 +36,8 @@ cheap)."""
 
 GLOBAL_KICK_MAX_NODES = 1000
 """Up to this many nodes a kick's segments may be up to a third of the route each. Local kicks
-cannot undo a bad order of far-apart clusters: TSPLIB pr144 polished from a nearest-neighbour
-route for 5 s stayed 3.3% above the optimum with them, 0.03-0.4% with these (2 seeds of 3); on
-the random 1,000-task path both measured alike within noise."""
+cannot undo a bad order of far-apart clusters (TSPLIB pr144: ``benchmarks/results/constants.md``);
+on long routes whole-route kicks gain nothing and their repair is no longer local."""
 
 BATCH_SECONDS = 0.01
 """Aimed-at length of one batch of kicks, between which the deadline and stop are checked."""

@@ -30,8 +30,8 @@ of the limit instead of running to the deadline."""
 
 MERGE_RUNS = 24
 """Most polish runs merged into one route: every run ends near one of a few deep local optima,
-and the chance that one of them is the optimum grows with the number of runs (the measurement
-is in ``benchmarks/results/ordering.txt`` and ``models/routing.md``)."""
+and the chance that one of them is the optimum grows with the number of runs (figures:
+``benchmarks/results/constants.md``)."""
 
 MERGE_RUNS_BOUNDED = 4
 """Polish runs merged when they are bounded by a kick budget (``solution_limit``) instead of by
@@ -39,11 +39,12 @@ time: a budget split 24 ways leaves each run too few kicks, and the merge of 24 
 far larger union of arcs) then needs seconds to minutes."""
 
 RUN_SECONDS_PER_NODE = 0.002
-"""Least polish time one of several merged runs gets, per node (0.4 s at 200 nodes, about 3,000
-kicks; a run from a random order first needs its local search, 0.015 s at 200 nodes)."""
+"""Least polish time one of several merged runs gets, per node: enough for a run from a random
+order to finish its first local search and then make thousands of kicks."""
 
 MERGE_SHARE = 0.08
-"""Part of the polish time kept for the merge (0.05-0.3 s for 24 routes of 200 nodes)."""
+"""Part of the polish time kept for the merge (the union of the runs' arcs is sparse, so CP-SAT
+proves its optimum in a small fraction of the polish time)."""
 
 POLISH_LANES = 2
 """Most polish runs at a time, each in its own thread, as far as the cores this process may

@@ -50,16 +50,17 @@ WHOLE_ROUTE_MAX_NODES = 600
 (which gets :data:`WHOLE_ROUTE_SHARE` of the search time) rather than from the first route."""
 
 WHOLE_ROUTE_SHARE = 0.1
-"""Part of OR-Tools' time the whole-route search gets before the regions (a tenth left smaller
-gaps than half on TSPLIB instances of 99-150 nodes; ``models/routing.md``)."""
+"""Part of OR-Tools' time the whole-route search gets before the regions: a tenth, with smaller
+regions, left smaller gaps than half on TSPLIB instances of 99-150 nodes."""
 
 POLISH_SHARE = 0.5
-"""Part of the search time the polish gets (OR-Tools the rest, first); measured in
-``models/routing.md`` ("How the time is split")."""
+"""Part of the search time the polish gets (OR-Tools the rest, first): from 10% to 70% the
+results on 1,000 tasks were alike, and half keeps OR-Tools' region search its time on long
+routes (figures: ``benchmarks/results/constants.md``)."""
 
 POLISH_SHARE_SMALL = 0.7
 """The polish's part up to :data:`POLISH_SMALL_MAX_NODES` nodes, where OR-Tools' route is soon
-good and the merged polish runs need the time (``models/routing.md``)."""
+good and the merged polish runs need the time to reach the optimum."""
 
 POLISH_SMALL_MAX_NODES = 200
 
@@ -223,10 +224,14 @@ def first_route(
         _FIRST_SOLUTION.CHRISTOFIDES if regions else _FIRST_SOLUTION.PATH_CHEAPEST_ARC
     )
     params.local_search_metaheuristic = _METAHEURISTIC.GUIDED_LOCAL_SEARCH
-    seconds = stop.remaining()  # after building the model: that counts against the limit
-    if regions and k < WHOLE_ROUTE_MAX_NODES:
-        seconds *= WHOLE_ROUTE_SHARE
-    params.time_limit.FromMilliseconds(max(1, int(min(seconds, 1e7) * 1000)))
+
+    def set_time_limit() -> None:
+        seconds = stop.remaining()  # after building the model: that counts against the limit
+        if regions and k < WHOLE_ROUTE_MAX_NODES:
+            seconds *= WHOLE_ROUTE_SHARE
+        params.time_limit.FromMilliseconds(max(1, int(min(seconds, 1e7) * 1000)))
+
+    set_time_limit()
     if regions and k >= WHOLE_ROUTE_MAX_NODES:
         params.solution_limit = 1  # only the first route; the regions do the rest
     elif stop.solution_limit is not None:
@@ -251,20 +256,30 @@ def first_route(
             incumbent.offer(OrderResult.single(route, problem.length(route)))
 
     model.AddAtSolutionCallback(on_solution)
-    if stop.requested:
-        solution = None
-    else:
+
+    def search() -> pywrapcp.Assignment | None:
+        if stop.requested:
+            return None
         # OR-Tools releases the GIL while it searches (and takes it back for the callback
         # above), so the search runs in a worker thread while this one watches the stop
         # requests and stays free for Python's Ctrl-C handler. CancelSearch is OR-Tools'
         # thread-safe way to end a search early; it still returns the best solution found.
         # It waits for the first solution, so a stopped search still returns a route.
-        solution = run_cancellable(
+        return run_cancellable(
             lambda: model.SolveWithParameters(params),
             model.CancelSearch,
             lambda: stop.requested and found[0],
             "mdpp-routing",
         )
+
+    solution = search()
+    if solution is None and regions and not stop.requested and model.status() != _TIMEOUT:
+        # OR-Tools' Christofides fails (status FAIL) on some closed tours (start = end);
+        # path-cheapest-arc always finds a route. (Out of time, a second search would only
+        # time out too.)
+        params.first_solution_strategy = _FIRST_SOLUTION.PATH_CHEAPEST_ARC
+        set_time_limit()
+        solution = search()
     if solution is None:
         if not stop.requested and model.status() != _TIMEOUT:
             raise SolverError(f"OR-Tools routing found no route (status {model.status()})")

@@ -26,7 +26,8 @@ from mdpp_opt.ordering.result import Route
 from mdpp_opt.ordering.stop import Stop
 
 REGION_SIZE = 80
-"""Nodes freed per step (measured best of 30-200 on 1,000 random points, see models/routing.md)."""
+"""Most nodes freed per step: large enough for OR-Tools to find moves a local search misses,
+small enough for a step of :data:`SUB_TIME` (the best of 30-200 on 1,000 random points)."""
 
 SUB_TIME = 0.03
 """Seconds of guided local search per region."""
