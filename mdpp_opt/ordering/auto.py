@@ -113,8 +113,9 @@ def hinted_cp_sat(
     Without a deadline CP-SAT's default limit applies
     (:data:`~mdpp_opt.ordering.cp_sat.DEFAULT_TIME_LIMIT`).
     """
-    from mdpp_opt.ordering.cp_sat import DEFAULT_TIME_LIMIT
+    from mdpp_opt.ordering.cp_sat import DEFAULT_TIME_LIMIT, refuse_too_large
 
+    refuse_too_large(problem)  # at once, not after the routing hint
     stop = (stop or Stop()).or_within(DEFAULT_TIME_LIMIT)
     share = min(HINT_SHARE, (0.2 + problem.size / 100) / max(stop.remaining(), 1e-9))
     result = _routing_then_proof(problem, stop, share, seed, incumbent)

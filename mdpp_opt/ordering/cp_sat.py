@@ -54,6 +54,22 @@ class _Recorder(cp_model.CpSolverSolutionCallback):
         self._incumbent.offer(OrderResult.single(route, self._problem.length(route)))
 
 
+def refuse_too_large(problem: Problem) -> None:
+    """Refuse, before any work, a problem of more than :data:`MAX_NODES` nodes.
+
+    Raises
+    ------
+    SolverError
+        If the model would have more than :data:`MAX_NODES` nodes.
+    """
+    k = problem.size
+    if k > MAX_NODES:
+        raise SolverError(
+            f"cp-sat builds one variable per arc and refuses more than {MAX_NODES - 2} tasks "
+            f"(got {k - 2}: {k * (k - 1):,} arcs); use routing"
+        )
+
+
 def cp_sat(
     problem: Problem,
     stop: Stop | None = None,
@@ -101,11 +117,7 @@ def cp_sat(
     if trivial is not None:
         return offered(trivial, incumbent)
     k, start, end = problem.size, problem.start, problem.end
-    if k > MAX_NODES:
-        raise SolverError(
-            f"cp-sat builds one variable per arc and refuses more than {MAX_NODES - 2} tasks "
-            f"(got {k - 2}: {k * (k - 1):,} arcs); use routing"
-        )
+    refuse_too_large(problem)
     hint = problem.nearest_neighbour() if hint is None else tuple(hint)
     upper = problem.length(hint)
     integers, scale = problem.integer_costs(CP_SAT_RESOLUTION)
