@@ -8,16 +8,18 @@ from hypothesis import strategies as st
 
 from mdpp_opt.distances import distance_matrix
 from mdpp_opt.errors import UnreachableError
+from mdpp_opt.ordering import Problem, Stop
 from mdpp_opt.ordering.enumeration import enumerate_orders
-from mdpp_opt.ordering.routing import COST_RESOLUTION, routing
+from mdpp_opt.ordering.problem import ROUTING_RESOLUTION
+from mdpp_opt.ordering.routing import routing
 from mdpp_opt.readers.json_instance import instance_from_mapping
 from tests.random_maps import map_instances
 
 
 def scaling_slack(cost) -> float:
-    """Routing optimises integer costs (longest arc = COST_RESOLUTION units): each arc may be
-    off by half a unit, so two routes closer than that are indistinguishable to it."""
-    return len(cost) * float(cost.max()) / COST_RESOLUTION
+    """Routing optimises integer costs (longest arc = ROUTING_RESOLUTION units): each arc may
+    be off by half a unit, so two routes closer than that are indistinguishable to it."""
+    return len(cost) * float(cost.max()) / ROUTING_RESOLUTION
 
 
 @settings(
@@ -33,8 +35,9 @@ def test_routing_matches_enumeration_on_random_maps(data: dict) -> None:
     except UnreachableError:
         return  # an enclosed pocket: correctly refused, nothing to order
     k = matrix.size
-    exact = enumerate_orders(matrix.distances, 0, k - 1)
-    heuristic = routing(matrix.distances, 0, k - 1, time_limit=2, solution_limit=200, bound=False)
+    ordering = Problem.single(matrix.distances, 0, k - 1)
+    exact = enumerate_orders(ordering)
+    heuristic = routing(ordering, Stop.within(2).limited(200), bound=False)
     assert sorted(heuristic.sequence[1:-1]) == list(range(1, k - 1))
     assert heuristic.length >= exact.length - 1e-9 * max(1.0, exact.length)
     assert heuristic.length == pytest.approx(
@@ -52,8 +55,9 @@ def test_closed_tours_agree_and_return_to_start(data: dict, extra: int) -> None:
     except UnreachableError:
         return
     k = matrix.size
-    exact = enumerate_orders(matrix.distances, 0, k - 1)
-    heuristic = routing(matrix.distances, 0, k - 1, time_limit=2, solution_limit=200, bound=False)
+    ordering = Problem.single(matrix.distances, 0, k - 1)
+    exact = enumerate_orders(ordering)
+    heuristic = routing(ordering, Stop.within(2).limited(200), bound=False)
     assert heuristic.length == pytest.approx(
         exact.length, rel=1e-9, abs=scaling_slack(matrix.distances)
     )

@@ -17,7 +17,7 @@ import pytest
 
 from mdpp_opt.cli import main
 from mdpp_opt.errors import SolverError
-from mdpp_opt.ordering import SOLVER_NAMES, get_solver
+from mdpp_opt.ordering import SOLVER_NAMES, Problem, Stop, get_solver
 from mdpp_opt.readers import load_instance
 from mdpp_opt.solve import solve
 from tests.big_maps import grid_instance
@@ -52,7 +52,7 @@ def test_time_limit_bounds_every_solver(name: str) -> None:
     k, limit = BUSY[name]
     cost = random_cost(k, seed=k)
     started = time.monotonic()
-    result = get_solver(name)(cost, 0, k - 1, time_limit=limit)
+    result = get_solver(name)(Problem.single(cost, 0, k - 1), Stop.within(limit))
     elapsed = time.monotonic() - started
     assert elapsed < limit + 2.0, f"{name}: {elapsed:.2f} s for a {limit} s limit"
     assert result.sequence[0] == 0 and result.sequence[-1] == k - 1
@@ -86,7 +86,7 @@ def test_exact_solvers_refuse_at_once_without_allocating(name: str, k: int, frag
     tracemalloc.start()
     try:
         with pytest.raises(SolverError, match=fragment):
-            get_solver(name)(cost, 0, k - 1, time_limit=60)
+            get_solver(name)(Problem.single(cost, 0, k - 1), Stop.within(60))
         _, peak = tracemalloc.get_traced_memory()
     finally:
         tracemalloc.stop()
@@ -126,7 +126,7 @@ def test_routing_with_a_limit_shorter_than_its_first_route_still_answers() -> No
     k = 1500
     cost = random_cost(k, seed=3)
     started = time.monotonic()
-    result = get_solver("routing")(cost, 0, k - 1, time_limit=0.2)
+    result = get_solver("routing")(Problem.single(cost, 0, k - 1), Stop.within(0.2))
     assert time.monotonic() - started < 0.2 + 3.0
     assert result.status == "feasible"
     assert sorted(result.sequence[1:-1]) == list(range(1, k - 1))

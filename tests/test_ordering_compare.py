@@ -5,13 +5,13 @@ from __future__ import annotations
 import pytest
 
 from mdpp_opt.compare import SKIPPED, CompareRow, compare, disagreements, exact_solvers_disagree
-from mdpp_opt.ordering import OPTIMAL
+from mdpp_opt.ordering import OPTIMAL, Problem
 from tests.test_ordering_exact import problem
 
 
 def test_compare_small_instance_all_agree() -> None:
     cost, start, end = problem(11, 8, closed=False)
-    rows = compare(cost, start, end, time_limit=2)
+    rows = compare(Problem.single(cost, start, end), time_limit=2)
     names = [row.solver for row in rows]
     assert names == ["enumerate", "cp-sat", "held-karp", "routing"]
     exact = [row for row in rows if row.solver != "routing"]
@@ -23,7 +23,7 @@ def test_compare_small_instance_all_agree() -> None:
 
 def test_compare_skips_refused_sizes_with_reason() -> None:
     cost, start, end = problem(12, 40, closed=True)
-    rows = {row.solver: row for row in compare(cost, start, end, time_limit=1)}
+    rows = {row.solver: row for row in compare(Problem.single(cost, start, end), time_limit=1)}
     assert rows["enumerate"].status == SKIPPED
     assert "refuses more than 10 tasks" in rows["enumerate"].note
     assert rows["held-karp"].status == SKIPPED

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib
 import itertools
 
 import numpy as np
@@ -11,13 +10,13 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from mdpp_opt.errors import SolverError
-from mdpp_opt.ordering import EXACT_SOLVERS, OPTIMAL, get_solver
-from mdpp_opt.ordering.base import sequence_length, task_nodes
+from mdpp_opt.ordering import EXACT_SOLVERS, OPTIMAL, Problem, Stop, get_solver
+from mdpp_opt.ordering.problem import sequence_length
 
 
 def brute_force(cost: np.ndarray, start: int, end: int) -> float:
     """Reference optimum written independently of every solver: a plain loop over orders."""
-    tasks = task_nodes(cost.shape[0], start, end).tolist()
+    tasks = Problem.single(cost, start, end).tasks.tolist()
     best = np.inf
     for order in itertools.permutations(tasks):
         seq = (start, *order, end)
@@ -30,11 +29,10 @@ def euclidean(points: np.ndarray) -> np.ndarray:
 
 
 def assert_valid(cost: np.ndarray, start: int, end: int, sequence: tuple[int, ...]) -> None:
-    k = cost.shape[0]
     assert sequence[0] == start
     assert sequence[-1] == end
     inner = sorted(sequence[1:-1])
-    assert inner == task_nodes(k, start, end).tolist()
+    assert inner == Problem.single(cost, start, end).tasks.tolist()
 
 
 def problem(seed: int, k: int, closed: bool, symmetric: bool = True) -> tuple[np.ndarray, int, int]:
@@ -57,7 +55,7 @@ def test_exact_solver_is_optimal(name: str, k: int, closed: bool, symmetric: boo
     if closed and k < 2:
         pytest.skip("needs a start")
     cost, start, end = problem(k * 31 + closed * 7 + symmetric, k, closed, symmetric)
-    result = get_solver(name)(cost, start, end, time_limit=20)
+    result = get_solver(name)(Problem.single(cost, start, end), Stop.within(20))
     assert_valid(cost, start, end, result.sequence)
     assert result.status == OPTIMAL
     assert result.length == pytest.approx(sequence_length(cost, result.sequence), rel=1e-12)
@@ -66,7 +64,7 @@ def test_exact_solver_is_optimal(name: str, k: int, closed: bool, symmetric: boo
 
 @pytest.mark.parametrize("name", EXACT_SOLVERS)
 def test_exact_solver_on_single_node_closed_tour(name: str) -> None:
-    result = get_solver(name)(np.zeros((1, 1)), 0, 0)
+    result = get_solver(name)(Problem.single(np.zeros((1, 1)), 0, 0))
     assert result.sequence == (0, 0)
     assert result.length == 0
 
@@ -75,7 +73,7 @@ def test_exact_solver_on_single_node_closed_tour(name: str) -> None:
 def test_exact_solver_with_duplicate_points(name: str) -> None:
     points = np.array([[0, 0], [5, 5], [5, 5], [0, 0], [9, 1], [5, 5], [9, 1]], dtype=float)
     cost = euclidean(points)
-    result = get_solver(name)(cost, 0, 6, time_limit=20)
+    result = get_solver(name)(Problem.single(cost, 0, 6), Stop.within(20))
     assert_valid(cost, 0, 6, result.sequence)
     assert result.length == pytest.approx(brute_force(cost, 0, 6), abs=1e-9)
 
@@ -95,9 +93,9 @@ def instances(draw: st.DrawFn) -> tuple[np.ndarray, int, int]:
 @given(instances())
 def test_exact_solvers_agree(case: tuple[np.ndarray, int, int]) -> None:
     cost, start, end = case
-    reference = get_solver("enumerate")(cost, start, end).length
+    reference = get_solver("enumerate")(Problem.single(cost, start, end)).length
     for name in EXACT_SOLVERS:
-        result = get_solver(name)(cost, start, end, time_limit=20)
+        result = get_solver(name)(Problem.single(cost, start, end), Stop.within(20))
         assert_valid(cost, start, end, result.sequence)
         assert result.length == pytest.approx(reference, rel=1e-9, abs=1e-9), name
 
@@ -105,12 +103,12 @@ def test_exact_solvers_agree(case: tuple[np.ndarray, int, int]) -> None:
 def test_enumerate_refuses_eleven_tasks() -> None:
     cost, start, end = problem(0, 13, closed=False)
     with pytest.raises(SolverError, match="refuses more than 10 tasks"):
-        get_solver("enumerate")(cost, start, end)
+        get_solver("enumerate")(Problem.single(cost, start, end))
 
 
 def test_enumerate_accepts_ten_tasks() -> None:
     cost, start, end = problem(1, 12, closed=False)
-    result = get_solver("enumerate")(cost, start, end)
+    result = get_solver("enumerate")(Problem.single(cost, start, end))
     assert_valid(cost, start, end, result.sequence)
 
 
@@ -121,46 +119,45 @@ def test_unknown_solver_name() -> None:
 
 @pytest.mark.parametrize("bad", [np.ones((2, 3)), -np.ones((3, 3)), np.full((3, 3), np.inf)])
 def test_bad_matrix_is_refused(bad: np.ndarray) -> None:
-    with pytest.raises(SolverError):
-        get_solver("enumerate")(bad, 0, 1)
+    with pytest.raises(SolverError):  # by the Problem, before any solver runs
+        get_solver("enumerate")(Problem.single(bad, 0, 1))
 
 
 def test_held_karp_memory_guard_refuses_before_allocating(monkeypatch: pytest.MonkeyPatch) -> None:
-    # The package re-exports the function under the module name; fetch the module itself.
-    module = importlib.import_module("mdpp_opt.ordering.held_karp")
+    import mdpp_opt.ordering.held_karp as module
 
     assert module.max_tasks() >= 18
     cost, start, end = problem(2, module.max_tasks() + 3, closed=False)
     with pytest.raises(SolverError, match=r"held-karp needs .* GiB for \d+ tasks"):
-        module.held_karp(cost, start, end)
+        module.held_karp(Problem.single(cost, start, end))
     # A tighter limit refuses a size that would otherwise run: the guard is what decides.
     monkeypatch.setattr(module, "MAX_TABLE_BYTES", module.table_bytes(8))
     cost, start, end = problem(3, 11, closed=False)
     with pytest.raises(SolverError, match="at most 8 tasks"):
-        module.held_karp(cost, start, end)
+        module.held_karp(Problem.single(cost, start, end))
 
 
 def test_held_karp_beyond_enumeration() -> None:
     cost, start, end = problem(4, 16, closed=True)
-    result = get_solver("held-karp")(cost, start, end)
+    result = get_solver("held-karp")(Problem.single(cost, start, end))
     assert_valid(cost, start, end, result.sequence)
-    routed = get_solver("routing")(cost, start, end, time_limit=0.5, bound=False)
+    routed = get_solver("routing")(Problem.single(cost, start, end), Stop.within(0.5), bound=False)
     assert result.length <= routed.length + 1e-9
 
 
 @pytest.mark.parametrize(("tasks", "chosen"), [(5, "enumerate"), (12, "held-karp"), (19, "cp-sat")])
 def test_auto_picks_by_size_and_is_optimal(tasks: int, chosen: str) -> None:
     cost, start, end = problem(tasks, tasks + 2, closed=False)
-    result = get_solver("auto")(cost, start, end, time_limit=30)
+    result = get_solver("auto")(Problem.single(cost, start, end), Stop.within(30))
     assert result.solver == chosen
     assert result.status == OPTIMAL
-    reference = get_solver("held-karp")(cost, start, end)
+    reference = get_solver("held-karp")(Problem.single(cost, start, end))
     assert result.length == pytest.approx(reference.length, rel=1e-9)
 
 
 def test_auto_uses_routing_for_long_lists() -> None:
     cost, start, end = problem(9, 230, closed=True)
-    result = get_solver("auto")(cost, start, end, time_limit=2)
+    result = get_solver("auto")(Problem.single(cost, start, end), Stop.within(2))
     assert result.solver == "routing"
     assert_valid(cost, start, end, result.sequence)
     assert result.lower_bound is not None and result.lower_bound <= result.length

@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import threading
+
 import pytest
 
-from mdpp_opt.ordering.base import sequence_length
+from mdpp_opt.ordering import Problem, Stop, StopRequest
 from mdpp_opt.ordering.held_karp import held_karp
 from mdpp_opt.ordering.merge import merge_routes
 from mdpp_opt.ordering.polish import polish
+from mdpp_opt.ordering.problem import sequence_length
 from tests.test_ordering_exact import assert_valid, problem
 from tests.test_ordering_polish import random_route
 
@@ -19,16 +22,31 @@ def with_swap(route: tuple[int, ...], at: int) -> tuple[int, ...]:
     return tuple(out)
 
 
+class SetWhileMerging(StopRequest):
+    """A stop request that holds once CP-SAT runs (its ``mdpp-merge`` thread is alive), and
+    counts how often it was read then."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.polls_while_merging = 0
+
+    @property
+    def is_set(self) -> bool:
+        merging = any(t.name == "mdpp-merge" for t in threading.enumerate())
+        self.polls_while_merging += merging
+        return merging
+
+
 @pytest.mark.parametrize("closed", [False, True])
 @pytest.mark.parametrize("seed", range(3))
 def test_merge_of_two_damaged_copies_recovers_the_optimum(closed: bool, seed: int) -> None:
     # Each copy of the optimal route is damaged in a different place; the union of their arcs
     # holds every arc of the optimum, which the merge must find, shorter than both copies.
     cost, start, end = problem(40 + seed, 14, closed)
-    optimum = held_karp(cost, start, end)
+    optimum = held_karp(Problem.single(cost, start, end))
     first, second = with_swap(optimum.sequence, 2), with_swap(optimum.sequence, 8)
     assert min(sequence_length(cost, first), sequence_length(cost, second)) > optimum.length
-    merged = merge_routes(cost, [first, second], time_limit=10)
+    merged = merge_routes(Problem.single(cost, start, end), [first, second], Stop.within(10))
     assert_valid(cost, start, end, merged)
     assert sequence_length(cost, merged) == pytest.approx(optimum.length, rel=1e-9)
 
@@ -38,12 +56,13 @@ def test_merge_is_never_longer_than_the_best_route(closed: bool) -> None:
     shorter = 0
     for seed in range(4):
         cost, start, end = problem(7 + seed, 120, closed)
+        ordering = Problem.single(cost, start, end)
         # Plain local searches from random orders end in different local optima.
         routes = [
-            polish(cost, random_route(120, start, end, r), seed=r, max_iterations=0)
+            polish(ordering, random_route(120, start, end, r), Stop(solution_limit=0), seed=r)
             for r in range(4)
         ]
-        merged = merge_routes(cost, routes, time_limit=10)
+        merged = merge_routes(ordering, routes, Stop.within(10))
         assert_valid(cost, start, end, merged)
         best = min(sequence_length(cost, route) for route in routes)
         assert sequence_length(cost, merged) <= best + 1e-9
@@ -55,19 +74,16 @@ def test_merge_is_never_longer_than_the_best_route(closed: bool) -> None:
 def test_merge_of_one_route_returns_it() -> None:
     cost, start, end = problem(3, 30, closed=False)
     route = random_route(30, start, end, 1)
-    assert merge_routes(cost, [route], time_limit=1) == route
+    assert merge_routes(Problem.single(cost, start, end), [route], Stop.within(1)) == route
 
 
 def test_merge_stops_on_request() -> None:
     cost, start, end = problem(5, 200, closed=False)
     routes = [random_route(200, start, end, r) for r in range(6)]  # a dense union: slow
-    asked: list[bool] = []
-
-    def stop() -> bool:
-        asked.append(True)
-        return True
-
-    merged = merge_routes(cost, routes, time_limit=30, should_stop=stop)
-    assert asked  # polled while CP-SAT ran
+    request = SetWhileMerging()
+    merged = merge_routes(
+        Problem.single(cost, start, end), routes, Stop.within(30) | Stop(requests=(request,))
+    )
+    assert request.polls_while_merging  # polled while CP-SAT ran
     assert_valid(cost, start, end, merged)
     assert sequence_length(cost, merged) <= min(sequence_length(cost, r) for r in routes) + 1e-9

@@ -5,11 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from mdpp_opt.ordering import Problem, Stop
 from mdpp_opt.ordering import polish as polish_module
 from mdpp_opt.ordering import polish_kernel as kernel
-from mdpp_opt.ordering.base import sequence_length
 from mdpp_opt.ordering.candidates import candidate_lists
 from mdpp_opt.ordering.polish import polish
+from mdpp_opt.ordering.problem import sequence_length
 from tests.test_ordering_exact import assert_valid, problem
 from tests.test_ordering_polish import random_route
 
@@ -61,10 +62,10 @@ def test_kicks_keep_the_cycle_its_positions_and_its_length(closed: bool, seed: i
 def test_batching_does_not_change_a_bounded_run(monkeypatch: pytest.MonkeyPatch) -> None:
     cost, start, end = problem(8, 120, closed=False)
     route = random_route(120, start, end, 2)
-    usual = polish(cost, route, seed=3, max_iterations=700)
+    usual = polish(Problem.single(cost, start, end), route, Stop(solution_limit=700), seed=3)
     with monkeypatch.context() as patch:
         patch.setattr(polish_module, "BATCH_SECONDS", 0.0)  # batches of one kick after the first
-        single = polish(cost, route, seed=3, max_iterations=700)
+        single = polish(Problem.single(cost, start, end), route, Stop(solution_limit=700), seed=3)
     assert usual == single
 
 
@@ -76,6 +77,9 @@ def test_a_node_among_its_own_candidates_is_ignored() -> None:
     near = polish_module._candidate_array(lists)
     assert not (near == np.arange(40)[:, None]).any()
     route = random_route(40, start, end, 0)
-    out = polish(cost, route, max_iterations=50, candidates=lists)
+    ordering = Problem.single(cost, start, end)
+    ordering.candidates = lists  # the polish takes its candidate lists from the problem
+    assert ordering.candidates is lists
+    out = polish(ordering, route, Stop(solution_limit=50))
     assert_valid(cost, start, end, out)
     assert sequence_length(cost, out) < sequence_length(cost, route)

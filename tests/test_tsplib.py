@@ -9,7 +9,7 @@ import pytest
 
 from mdpp_opt.errors import InstanceError
 from mdpp_opt.instance import Instance
-from mdpp_opt.ordering import OPTIMAL, get_solver
+from mdpp_opt.ordering import OPTIMAL, Problem, Stop, get_solver
 from mdpp_opt.ordering.metric import metric_cost
 from mdpp_opt.readers.tsplib import read_optima, read_tsplib
 
@@ -36,7 +36,7 @@ needs_tsplib = pytest.mark.skipif(not TSPLIB.is_dir(), reason="shared/tsplib not
 def test_published_optimum_reproduced(name: str) -> None:
     instance = read_tsplib((TSPLIB / f"{name}.tsp").read_text(), name)
     cost = ordering_cost(instance)
-    result = get_solver("cp-sat")(cost, 0, cost.shape[0] - 1, time_limit=120)
+    result = get_solver("cp-sat")(Problem.single(cost, 0, cost.shape[0] - 1), Stop.within(120))
     assert result.status == OPTIMAL
     assert result.length == published_optima()[name]
 
