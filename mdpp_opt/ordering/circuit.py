@@ -53,11 +53,7 @@ class Circuit:
 def arcs_allowed(pairs: Iterable[tuple[int, int]], start: int, end: int) -> list[tuple[int, int]]:
     """The arcs of ``pairs`` a route from ``start`` to ``end`` may use: no loops, and for an
     open path none that leaves ``end`` or enters ``start`` (only the fixed closing arc does)."""
-    return [
-        (i, j)
-        for i, j in pairs
-        if i != j and (start == end or (i != end and j != start))
-    ]
+    return [(i, j) for i, j in pairs if i != j and (start == end or (i != end and j != start))]
 
 
 def circuit_model(

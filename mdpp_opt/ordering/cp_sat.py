@@ -140,9 +140,7 @@ def cp_sat(
         floor_units = math.ceil(held_karp_bound * scale - rounding_units - 1e-6)
         circuit.model.add(circuit.objective >= max(0, floor_units))
     recorder = _Recorder(circuit, problem, incumbent, stop) if incumbent is not None else None
-    status, solver = solve_circuit(
-        circuit, stop, seed=seed, workers=num_workers, callback=recorder
-    )
+    status, solver = solve_circuit(circuit, stop, seed=seed, workers=num_workers, callback=recorder)
     if status not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
         # No solution in time (or stopped before the first): the hint is still a route.
         return offered(fallback, incumbent)

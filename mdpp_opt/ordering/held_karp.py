@@ -146,4 +146,3 @@ def held_karp(
     length = problem.length(sequence)
     assert abs(length - length_dp) <= 1e-9 * max(1.0, length)  # the walk-back is consistent
     return offered(OrderResult.single(sequence, length, OPTIMAL, lower_bound=length), incumbent)
-

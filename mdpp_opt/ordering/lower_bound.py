@@ -170,9 +170,7 @@ def lower_bound(
     integral = problem.integral
     forced = None if start == end else end
     if upper is None:
-        upper = sequence_length(
-            symmetric, nearest_neighbour(symmetric, start, end, problem.tasks)
-        )
+        upper = sequence_length(symmetric, nearest_neighbour(symmetric, start, end, problem.tasks))
     # Put ``start`` last once, so that one_tree works on contiguous rows (no copy per iteration).
     order = np.concatenate([np.flatnonzero(np.arange(k) != start), [start]])
     where = np.empty(k, dtype=np.intp)

@@ -55,16 +55,12 @@ def merge_routes(
     edges = {
         (min(a, b), max(a, b)) for route in routes for a, b in itertools.pairwise(route) if a != b
     }
-    pairs = arcs_allowed(
-        (arc for a, b in sorted(edges) for arc in ((a, b), (b, a))), start, end
-    )
+    pairs = arcs_allowed((arc for a, b in sorted(edges) for arc in ((a, b), (b, a))), start, end)
     rows, cols = (np.fromiter((arc[n] for arc in pairs), dtype=np.intp) for n in (0, 1))
     # Integer costs of the union's arcs only (not of the whole matrix): the longest of them
     # sets the scale, which is all the model compares.
     costs, _ = scaled_integer_costs(problem.cost[rows, cols], CP_SAT_RESOLUTION)
-    circuit = circuit_model(
-        pairs, costs, start, end, problem.size, hint=best, give_up=stop.expired
-    )
+    circuit = circuit_model(pairs, costs, start, end, problem.size, hint=best, give_up=stop.expired)
     if circuit is None:
         return best
     status, solver = solve_circuit(circuit, stop, seed=seed, workers=1, name="mdpp-merge")

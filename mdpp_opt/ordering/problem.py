@@ -226,9 +226,7 @@ def sequence_length(cost: np.ndarray, sequence: Sequence[int]) -> float:
     return float(cost[seq[:-1], seq[1:]].sum()) if len(seq) > 1 else 0.0
 
 
-def nearest_neighbour(
-    cost: np.ndarray, start: int, end: int, tasks: np.ndarray
-) -> tuple[int, ...]:
+def nearest_neighbour(cost: np.ndarray, start: int, end: int, tasks: np.ndarray) -> tuple[int, ...]:
     """Greedy route ``start -> nearest unvisited task -> ... -> end`` (ties: lowest node)."""
     unvisited = np.zeros(cost.shape[0], dtype=bool)
     unvisited[tasks] = True
