@@ -73,7 +73,7 @@ def make_map(
 
 def run_mdpp(instance: Instance) -> np.ndarray:
     """F by mdpp-opt, with every pair's path expanded (what a peer's query returns)."""
-    from mdpp_opt.distances import distance_matrix
+    from mdpp_opt.geometry.distances import distance_matrix
 
     matrix = distance_matrix(instance)
     for i in range(matrix.size):
@@ -202,8 +202,8 @@ def brute_force(instance: Instance) -> np.ndarray:
     """Reference F: every free-space vertex, every pair tested by shapely, dense Dijkstra."""
     from scipy.sparse.csgraph import csgraph_from_dense, dijkstra
 
-    from mdpp_opt.freespace import build_free_space
-    from mdpp_opt.visibility import brute_force_visibility
+    from mdpp_opt.geometry.freespace import build_free_space
+    from mdpp_opt.geometry.reference import brute_force_visibility
 
     free = build_free_space(instance)
     rings = [
@@ -337,7 +337,7 @@ def radius_section(lines: list[str], runs: int) -> None:
     lines.append("")
     lines.append("| robot radius | graph nodes | median s (wall / CPU) | CPU vs radius 0 |")
     lines.append("|---:|---:|---:|---:|")
-    from mdpp_opt.freespace import build_free_space
+    from mdpp_opt.geometry.freespace import build_free_space
 
     reference = None
     for radius in (0.0, 0.1, 0.3):

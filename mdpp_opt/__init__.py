@@ -7,8 +7,8 @@ Public API::
     matrix = distance_matrix(instance)
 """
 
-from mdpp_opt.distances import DistanceMatrix, distance_matrix
 from mdpp_opt.errors import InstanceError, MdppError, SolverError, UnreachableError
+from mdpp_opt.geometry.distances import DistanceMatrix, distance_matrix
 from mdpp_opt.instance import Instance, Task
 from mdpp_opt.plan import Leg, Plan
 from mdpp_opt.readers import load_instance

@@ -341,7 +341,7 @@ def run_matrix(args: argparse.Namespace) -> int:
 
     import numpy as np
 
-    from mdpp_opt.distances import distance_matrix
+    from mdpp_opt.geometry.distances import distance_matrix
     from mdpp_opt.readers import load_instance
     from mdpp_opt.writers.atomic import write_atomic
 
@@ -350,7 +350,7 @@ def run_matrix(args: argparse.Namespace) -> int:
         raise UsageError("mdpp matrix: --which needs --all-nodes (without it the matrix is F)")
     instance = load_instance(args.instance)
     if args.all_nodes:
-        from mdpp_opt.all_nodes import all_node_matrix
+        from mdpp_opt.geometry.all_nodes import all_node_matrix
 
         which = args.which or "F"
         _stage(f"computing the paper's {which} over every node...")
@@ -384,7 +384,7 @@ def matrix_to_csv(labels: Sequence[str], values: object) -> str:
 
 
 def run_validate(args: argparse.Namespace) -> int:
-    from mdpp_opt.distances import distance_matrix
+    from mdpp_opt.geometry.distances import distance_matrix
     from mdpp_opt.readers import load_instance
 
     instance = load_instance(args.instance)
@@ -404,7 +404,7 @@ EXIT_DISAGREE = 1
 
 def run_compare(args: argparse.Namespace) -> int:
     from mdpp_opt.compare import SKIPPED, compare, disagreements
-    from mdpp_opt.distances import distance_matrix
+    from mdpp_opt.geometry.distances import distance_matrix
     from mdpp_opt.ordering.metric import metric_cost
     from mdpp_opt.readers import load_instance
 

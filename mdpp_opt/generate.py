@@ -102,7 +102,7 @@ def generate_instance(
         boundary=boundary,
         robot_radius=robot_radius,
     )
-    from mdpp_opt.freespace import build_free_space
+    from mdpp_opt.geometry.freespace import build_free_space
 
     # Belt and braces: the sampler already kept only free points; this is the reader's own check.
     build_free_space(instance)
@@ -230,7 +230,7 @@ def _sample_tasks(
     faces: list[tuple[Point, Point, Point]] | None,
 ) -> list[Point]:
     """Rejection-sample ``count`` points in the start's piece of free space, in bulk."""
-    from mdpp_opt.freespace import build_free_space
+    from mdpp_opt.geometry.freespace import build_free_space
 
     if count == 0:
         return []

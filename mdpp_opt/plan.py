@@ -9,7 +9,7 @@ from types import MappingProxyType
 
 import numpy as np
 
-from mdpp_opt.distances import DistanceMatrix
+from mdpp_opt.geometry.distances import DistanceMatrix
 from mdpp_opt.instance import Point
 from mdpp_opt.ordering.base import OrderResult
 

@@ -105,7 +105,7 @@ def plot_instance(instance: Instance, plan: Plan | None = None) -> Figure:
     Figure
         A figure with an Agg canvas attached, ready for ``savefig``.
     """
-    from mdpp_opt.freespace import build_free_space
+    from mdpp_opt.geometry.freespace import build_free_space
 
     xmin, ymin, xmax, ymax = _extent(instance, plan)
     width, height = xmax - xmin, ymax - ymin

@@ -6,8 +6,8 @@ import logging
 import math
 import time
 
-from mdpp_opt.distances import distance_matrix
 from mdpp_opt.errors import SearchInterrupted, SolverError
+from mdpp_opt.geometry.distances import distance_matrix
 from mdpp_opt.instance import Instance
 from mdpp_opt.ordering import get_solver
 from mdpp_opt.ordering.base import Incumbent

@@ -18,11 +18,11 @@ from hypothesis import assume
 from hypothesis import strategies as st
 from scipy.sparse.csgraph import csgraph_from_dense, dijkstra
 
-from mdpp_opt.distances import DistanceMatrix
 from mdpp_opt.errors import InstanceError
-from mdpp_opt.freespace import FreeSpace, build_free_space
+from mdpp_opt.geometry.distances import DistanceMatrix
+from mdpp_opt.geometry.freespace import FreeSpace, build_free_space
+from mdpp_opt.geometry.reference import brute_force_visibility
 from mdpp_opt.instance import Instance, Task
-from mdpp_opt.visibility import brute_force_visibility
 
 Point = tuple[float, float]
 

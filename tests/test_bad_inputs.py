@@ -332,8 +332,8 @@ def mangled_instances(draw: st.DrawFn) -> dict[str, object]:
 @settings(max_examples=150, deadline=None)
 @given(data=mangled_instances())
 def test_mangled_json_instances_raise_only_instance_errors(data: dict[str, object]) -> None:
-    from mdpp_opt.distances import distance_matrix
     from mdpp_opt.errors import InstanceError
+    from mdpp_opt.geometry.distances import distance_matrix
     from mdpp_opt.readers.json_instance import instance_from_mapping
 
     text = json.dumps(data)  # NaN and infinities become the JSON literals Python accepts

@@ -233,9 +233,9 @@ def test_matrix_errors(tmp_path, capsys, arguments, message):
 
 
 def test_matrix_all_nodes_refuses_huge_maps(tmp_path, capsys, monkeypatch):
-    import mdpp_opt.all_nodes
+    import mdpp_opt.geometry.all_nodes
 
-    monkeypatch.setattr(mdpp_opt.all_nodes, "MAX_NODES", 20)
+    monkeypatch.setattr(mdpp_opt.geometry.all_nodes, "MAX_NODES", 20)
     out = tmp_path / "E.csv"
     code = main(["matrix", PAPER, "--all-nodes", "-o", str(out)])
     assert "makes sense up to 20 nodes" in assert_one_error_line(capsys, code)

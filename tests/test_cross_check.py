@@ -6,8 +6,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from mdpp_opt.distances import distance_matrix
 from mdpp_opt.errors import UnreachableError
+from mdpp_opt.geometry.distances import distance_matrix
 from mdpp_opt.ordering.enumeration import enumerate_orders
 from mdpp_opt.ordering.routing import COST_RESOLUTION, routing
 from mdpp_opt.readers.json_instance import instance_from_mapping

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from mdpp_opt.distances import distance_matrix, terminal_distances
 from mdpp_opt.errors import InstanceError, UnreachableError
-from mdpp_opt.freespace import build_free_space
+from mdpp_opt.geometry.distances import distance_matrix, terminal_distances
+from mdpp_opt.geometry.freespace import build_free_space
 from mdpp_opt.instance import Instance, Task
 from mdpp_opt.readers.json_instance import instance_from_mapping
 from tests.geometry_support import assert_same_f, brute_force_f, check_paths, path_length, scaled

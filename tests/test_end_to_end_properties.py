@@ -257,7 +257,7 @@ def test_every_task_of_a_large_regular_grid_is_reachable() -> None:
     """400 identical non-convex obstacles in a grid with corridors between them: every task is
     reachable. A working copy of the visibility graph once cut task 19 of exactly this map off
     (blocks of candidate segments), so it stays as a regression case."""
-    from mdpp_opt.distances import distance_matrix
+    from mdpp_opt.geometry.distances import distance_matrix
     from tests.big_maps import grid_instance
 
     instance = instance_from_mapping(grid_instance(50, 20, seed=0))

@@ -9,7 +9,7 @@ import pytest
 import shapely
 
 from mdpp_opt.errors import InstanceError
-from mdpp_opt.freespace import ARC_SIDES, RELATIVE_TOLERANCE, build_free_space
+from mdpp_opt.geometry.freespace import ARC_SIDES, RELATIVE_TOLERANCE, build_free_space
 from mdpp_opt.instance import Instance, Task
 
 SQUARE = ((0.0, 0.0), (2.0, 0.0), (2.0, 2.0), (0.0, 2.0))
@@ -156,7 +156,7 @@ def test_terminals_on_vertices_edges_and_the_boundary_are_allowed() -> None:
 def test_a_sharp_corner_keeps_its_fan_in_the_union() -> None:
     # Found by hypothesis: GEOS's union of this triangle's rectangles and fans dropped the fan at
     # its sharp corner near (0, 4.21), and the path from (0, 0) to (0, 5) passed 0.075 from it.
-    from mdpp_opt.distances import terminal_distances
+    from mdpp_opt.geometry.distances import terminal_distances
 
     triangle = (
         (3.4405364788358543, 5.774074123704043),

@@ -12,10 +12,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from mdpp_opt.distances import terminal_distances
 from mdpp_opt.errors import InstanceError
-from mdpp_opt.freespace import build_free_space
 from mdpp_opt.generate import generate_instance
+from mdpp_opt.geometry.distances import terminal_distances
+from mdpp_opt.geometry.freespace import build_free_space
 from mdpp_opt.readers.json_instance import instance_from_mapping
 from tests.geometry_support import (
     assert_same_f,

@@ -12,14 +12,11 @@ import math
 import numpy as np
 import pytest
 
-from mdpp_opt.distances import distance_matrix
-from mdpp_opt.freespace import build_free_space
+from mdpp_opt.geometry.distances import distance_matrix
+from mdpp_opt.geometry.freespace import build_free_space
+from mdpp_opt.geometry.reference import brute_force_visibility, segments_free
+from mdpp_opt.geometry.visibility import build_visibility_graph
 from mdpp_opt.instance import Instance
-from mdpp_opt.visibility import (
-    brute_force_visibility,
-    build_visibility_graph,
-    segments_free,
-)
 
 SQUARE = ((0, 0), (2, 0), (2, 2), (0, 2))
 CUP = ((0, 0), (3, 0), (3, 3), (2, 3), (2, 1), (1, 1), (1, 3), (0, 3))

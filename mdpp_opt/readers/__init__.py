@@ -52,7 +52,7 @@ def load_instance(path: str | os.PathLike[str], check: bool = True) -> Instance:
         )
     instance = _with_source(instance, str(file))
     if check:
-        from mdpp_opt.freespace import build_free_space
+        from mdpp_opt.geometry.freespace import build_free_space
 
         build_free_space(instance)
     return instance

@@ -11,9 +11,9 @@ from scipy.sparse import coo_array, csr_array
 from scipy.sparse.csgraph import dijkstra
 
 from mdpp_opt.errors import UnreachableError
-from mdpp_opt.freespace import FreeSpace, build_free_space
+from mdpp_opt.geometry.freespace import FreeSpace, build_free_space
+from mdpp_opt.geometry.visibility import VisibilityGraph, build_visibility_graph
 from mdpp_opt.instance import Instance, format_point
-from mdpp_opt.visibility import VisibilityGraph, build_visibility_graph
 
 
 @dataclass(frozen=True, eq=False)

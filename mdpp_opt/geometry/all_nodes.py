@@ -73,8 +73,8 @@ def all_node_matrix(instance: Instance, which: str = "F") -> tuple[tuple[str, ..
     InstanceError
         For a robot radius, or more than :data:`MAX_NODES` nodes.
     """
-    from mdpp_opt.freespace import build_free_space
-    from mdpp_opt.visibility import brute_force_visibility
+    from mdpp_opt.geometry.freespace import build_free_space
+    from mdpp_opt.geometry.reference import brute_force_visibility
 
     if which not in ("E", "F"):
         raise ValueError(f"which must be 'E' or 'F', got {which!r}")

@@ -18,8 +18,8 @@ Candidates pass three filters, cheapest first, all vectorised with numpy:
 3. the exact test for the rest (:class:`_Walls`): the ring edges of the free region grown by the
    tolerance, binned in a uniform grid; a segment is blocked iff it meets one of them.
 
-:func:`segments_free` decides the same rule with ``shapely.covers`` instead; the brute-force
-reference (:func:`brute_force_visibility`) and the tests use it, so the fast path is checked
+:mod:`mdpp_opt.geometry.reference` decides the same rule with ``shapely.covers`` instead, for
+every pair and without the filters; the tests compare the two, so this fast path is checked
 against code it does not share. Candidate pairs are produced and tested in blocks of rows, so
 memory grows with the number of edges, not with the square of the number of corners.
 """
@@ -29,10 +29,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import shapely
 from scipy.spatial import cKDTree
 
-from mdpp_opt.freespace import FreeSpace
+from mdpp_opt.geometry.freespace import FreeSpace
 
 TANGENT_TOLERANCE = 1e-9
 """Sine of the angle below which a ring neighbour counts as lying on the segment's line."""
@@ -134,23 +133,6 @@ def build_visibility_graph(free: FreeSpace, terminals: np.ndarray) -> Visibility
     c = np.concatenate(cols) if cols else np.empty(0, dtype=np.intp)
     lengths = np.hypot(*(nodes[r] - nodes[c]).T)
     return VisibilityGraph(nodes, n + len(free.pinches), r, c, lengths, stats)
-
-
-def segments_free(free: FreeSpace, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Whether each segment ``a[e]`` to ``b[e]`` stays in free space (bulk, vectorised).
-
-    This is the exact rule up to the tolerance: the segment may touch obstacles and run along
-    their edges, but no point of it may lie farther than the tolerance inside one. Zero-length
-    segments are free: both ends were checked to lie in free space.
-    """
-    a = np.asarray(a, dtype=float).reshape(-1, 2)
-    b = np.asarray(b, dtype=float).reshape(-1, 2)
-    result = np.ones(len(a), dtype=bool)
-    proper = np.any(a != b, axis=1)
-    if proper.any():
-        lines = shapely.linestrings(np.stack([a[proper], b[proper]], axis=1))
-        result[proper] = shapely.covers(free.tester, lines)
-    return result
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -588,20 +570,3 @@ def _segments_meet(
         )
     meets[k] = ok
     return meets
-
-
-def brute_force_visibility(free: FreeSpace, points: np.ndarray) -> np.ndarray:
-    """Reference matrix E over ``points``: Euclidean length where the segment is free, else inf.
-
-    Tests every pair with shapely, without the tangency filter; for tests and small maps only
-    (it is ``O(n^2)`` in time and memory).
-    """
-    pts = np.asarray(points, dtype=float)
-    i, j = np.triu_indices(len(pts), k=1)
-    visible = segments_free(free, pts[i], pts[j])
-    matrix = np.full((len(pts), len(pts)), np.inf)
-    np.fill_diagonal(matrix, 0.0)
-    length = np.hypot(*(pts[i] - pts[j]).T)
-    matrix[i[visible], j[visible]] = length[visible]
-    matrix[j[visible], i[visible]] = length[visible]
-    return matrix
