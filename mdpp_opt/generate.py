@@ -102,10 +102,11 @@ def generate_instance(
         boundary=boundary,
         robot_radius=robot_radius,
     )
-    from mdpp_opt.geometry.freespace import build_free_space
+    from mdpp_opt.geometry.freespace import free_space_of
 
-    # Belt and braces: the sampler already kept only free points; this is the reader's own check.
-    build_free_space(instance)
+    # Belt and braces: the sampler already kept only free points; this is the reader's own check
+    # (and planning the instance in this process reuses the free space it builds).
+    free_space_of(instance)
     return instance
 
 

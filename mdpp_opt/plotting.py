@@ -105,7 +105,7 @@ def plot_instance(instance: Instance, plan: Plan | None = None) -> Figure:
     Figure
         A figure with an Agg canvas attached, ready for ``savefig``.
     """
-    from mdpp_opt.geometry.freespace import build_free_space
+    from mdpp_opt.geometry.freespace import free_space_of
 
     xmin, ymin, xmax, ymax = _extent(instance, plan)
     width, height = xmax - xmin, ymax - ymin
@@ -136,7 +136,7 @@ def plot_instance(instance: Instance, plan: Plan | None = None) -> Figure:
         handles.append(Line2D([], [], color=_BOUNDARY, linewidth=1.6, label="boundary"))
 
     if instance.robot_radius > 0 and instance.metric == "euclidean":
-        free = build_free_space(instance)
+        free = free_space_of(instance)
         _draw_outline(ax, instance, free.region)
         handles.append(
             Patch(

@@ -73,7 +73,7 @@ def all_node_matrix(instance: Instance, which: str = "F") -> tuple[tuple[str, ..
     InstanceError
         For a robot radius, or more than :data:`MAX_NODES` nodes.
     """
-    from mdpp_opt.geometry.freespace import build_free_space
+    from mdpp_opt.geometry.freespace import free_space_of
     from mdpp_opt.geometry.reference import brute_force_visibility
 
     if which not in ("E", "F"):
@@ -93,7 +93,7 @@ def all_node_matrix(instance: Instance, which: str = "F") -> tuple[tuple[str, ..
             "(use mdpp matrix without --all-nodes for the terminal matrix F)",
             "instance",
         )
-    free = build_free_space(instance)
+    free = free_space_of(instance)
     logger.info("testing %d segments between %d nodes", n * (n - 1) // 2, n)
     e = brute_force_visibility(free, node_points(instance))
     if which == "E":

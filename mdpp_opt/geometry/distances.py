@@ -11,7 +11,7 @@ from scipy.sparse import coo_array, csr_array
 from scipy.sparse.csgraph import dijkstra
 
 from mdpp_opt.errors import UnreachableError
-from mdpp_opt.geometry.freespace import FreeSpace, build_free_space
+from mdpp_opt.geometry.freespace import FreeSpace, free_space_of
 from mdpp_opt.geometry.visibility import VisibilityGraph, build_visibility_graph
 from mdpp_opt.instance import Instance, format_point
 
@@ -102,7 +102,8 @@ def distance_matrix(
     instance
         The problem.
     free
-        Its free space, if already built (saves building it again).
+        Its free space, if the caller built it; otherwise the one remembered for this instance
+        object (built by :func:`~mdpp_opt.readers.load_instance`), or a new one.
     timings
         If given, receives the seconds spent on ``"graph"`` (free space and visibility graph)
         and ``"distances"`` (Dijkstra).
@@ -115,7 +116,7 @@ def distance_matrix(
         Naming the first terminal that cannot be reached from the start.
     """
     started = time.perf_counter()
-    free = free if free is not None else build_free_space(instance)
+    free = free if free is not None else free_space_of(instance)
     free_done = time.perf_counter()
     terminals = np.asarray(instance.terminals, dtype=float)
     labels = tuple(instance.terminal_label(i) for i in range(len(terminals)))

@@ -12,6 +12,7 @@ See ``models/visibility.md`` for the tolerance policy.
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -112,6 +113,46 @@ def build_free_space(instance: Instance) -> FreeSpace:
     _check_terminals(instance, obstacles, tester, tolerance)
     corners, prev, nxt, pinches = _reflex_corners(region, tolerance)
     return FreeSpace(region, tolerance, tester, corners, prev, nxt, pinches)
+
+
+_BUILT: dict[int, tuple[weakref.ref[Instance], FreeSpace]] = {}
+"""Free space already built, by ``id`` of the instance object it was built for."""
+
+
+def free_space_of(instance: Instance) -> FreeSpace:
+    """The free space of this very ``instance`` object, built on first use, then remembered.
+
+    Reading an instance checks its terminals by building its free space, and planning needs the
+    same free space again; this hands the first one on instead of building it twice.
+
+    The memo is keyed on the object's identity, never on its value, and lives only as long as the
+    object: ``dataclasses.replace`` (a new robot radius, other tasks) makes a new object, which
+    gets its own free space, so a free space is never used for an instance it was not built
+    for. The choice keeps :class:`~mdpp_opt.instance.Instance` a plain value that knows nothing
+    of geometry (it pickles without shapely objects, e.g. to batch workers), and keeps the public
+    API ``solve(load_instance(path))`` unchanged. The price is the free space's memory for as
+    long as the instance is kept. A failed build is not remembered: it raises again on the next
+    call.
+
+    Raises
+    ------
+    InstanceError
+        As :func:`build_free_space`.
+    """
+    key = id(instance)
+    entry = _BUILT.get(key)
+    if entry is not None and entry[0]() is instance:
+        return entry[1]
+    free = build_free_space(instance)
+
+    def forget(ref: weakref.ref[Instance]) -> None:
+        # Runs while the instance is freed, before its id can be reused; only drop the entry
+        # if it is still this object's.
+        if _BUILT.get(key, (None,))[0] is ref:
+            _BUILT.pop(key, None)
+
+    _BUILT[key] = (weakref.ref(instance, forget), free)
+    return free
 
 
 def _inflate(polygon: shapely.Polygon, radius: float) -> BaseGeometry:

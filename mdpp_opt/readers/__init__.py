@@ -21,6 +21,9 @@ def load_instance(path: str | os.PathLike[str], check: bool = True) -> Instance:
         The file; its extension chooses the reader.
     check
         Also check the geometry (every terminal in free space); structure is always checked.
+        The free space built for the check is remembered for this instance object
+        (:func:`~mdpp_opt.geometry.freespace.free_space_of`), so planning it does not build
+        it again.
 
     Raises
     ------
@@ -52,9 +55,9 @@ def load_instance(path: str | os.PathLike[str], check: bool = True) -> Instance:
         )
     instance = _with_source(instance, str(file))
     if check:
-        from mdpp_opt.geometry.freespace import build_free_space
+        from mdpp_opt.geometry.freespace import free_space_of
 
-        build_free_space(instance)
+        free_space_of(instance)
     return instance
 
 
