@@ -72,6 +72,7 @@ FILE_CASES: dict[str, tuple[tuple[str, ...], str]] = {
     "obstacle_self_intersecting.json": ((), "obstacle 0 is not a simple polygon"),
     "boundary_self_intersecting.json": ((), "boundary is not a simple polygon"),
     "boundary_two_vertices.json": ((), "boundary has fewer than 3 distinct vertices"),
+    "obstacle_thinner_than_tolerance.json": ((), "obstacle 1 is about 0.001"),
     # terminals outside free space
     "start_inside_obstacle.json": ((), "start at (6, 6) lies inside obstacle 0"),
     "task_inside_obstacle.json": ((), "task 2 at (14, 12) lies inside obstacle 1"),

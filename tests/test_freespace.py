@@ -153,6 +153,54 @@ def test_terminals_on_vertices_edges_and_the_boundary_are_allowed() -> None:
     build_free_space(_instance((0, 5), (10, 10), [(2, 2), (1, 0), (4, 4)], [wedge], box))
 
 
+WALL_MM = 0.001
+
+
+def _wall_instance(x0: float, radius: float = 0.0) -> Instance:
+    """A 1 mm x 10 m wall at ``x = x0`` between start and end (obstacle 1), and a thick
+    obstacle 0 out of the way, so the message must pick the right one."""
+    wall = ((x0, -5.0), (x0 + WALL_MM, -5.0), (x0 + WALL_MM, 5.0), (x0, 5.0))
+    block = ((x0 - 1, 7.0), (x0 + 1, 7.0), (x0 + 1, 9.0), (x0 - 1, 9.0))
+    return _instance(start=(x0 - 3, 0.0), end=(x0 + 3, 0.0), obstacles=[block, wall], radius=radius)
+
+
+def test_a_thin_wall_far_from_the_origin_is_refused_naming_it() -> None:
+    from mdpp_opt.geometry.distances import distance_matrix
+
+    # At x = 1e11 the tolerance is 0.01: the wall used to vanish and the route went straight
+    # through it (F = 6).
+    with pytest.raises(
+        InstanceError, match=r"^obstacle 1 is about 0\.001\d* wide, narrower"
+    ) as info:
+        distance_matrix(_wall_instance(1e11))
+    assert info.value.element == "obstacle 1"
+    assert "\n" not in str(info.value)
+
+
+def test_the_same_thin_wall_near_the_origin_is_walked_around() -> None:
+    from mdpp_opt.geometry.distances import distance_matrix
+
+    instance = _wall_instance(0.0)
+    matrix = distance_matrix(instance)
+    around = math.hypot(3, 5) + WALL_MM + math.hypot(3 - WALL_MM, 5)
+    assert matrix.distances[0, 1] == pytest.approx(around, rel=1e-12)
+    path = shapely.LineString(matrix.path(0, 1))
+    assert not path.crosses(shapely.Polygon(instance.obstacles[1]))
+
+
+def test_a_robot_radius_makes_a_thin_wall_far_away_thick_enough() -> None:
+    from mdpp_opt.geometry.distances import distance_matrix
+
+    # The robot meets the wall inflated by its radius: 1 m thick, which the map resolves, so
+    # the route goes around it and keeps its clearance.
+    instance = _wall_instance(1e11, radius=0.5)
+    matrix = distance_matrix(instance)
+    assert matrix.distances[0, 1] > 2 * math.hypot(3, 5)
+    path = shapely.LineString(matrix.path(0, 1) - (1e11, 0))
+    wall = shapely.Polygon(np.asarray(instance.obstacles[1]) - (1e11, 0))
+    assert wall.distance(path) >= 0.5 * (1 - 1e-6)
+
+
 def test_a_sharp_corner_keeps_its_fan_in_the_union() -> None:
     # Found by hypothesis: GEOS's union of this triangle's rectangles and fans dropped the fan at
     # its sharp corner near (0, 4.21), and the path from (0, 0) to (0, 5) passed 0.075 from it.

@@ -28,6 +28,9 @@ ARC_SIDES = 16
 RELATIVE_TOLERANCE = 1e-9
 """Geometric tolerance as a fraction of the map's extent (scale-free by construction)."""
 
+MIN_WIDTH_TOLERANCES = 10
+"""An obstacle must hold a disk this many tolerances across (see :func:`_check_widths`)."""
+
 
 @dataclass(frozen=True, eq=False)
 class FreeSpace:
@@ -90,16 +93,16 @@ def build_free_space(instance: Instance) -> FreeSpace:
     Raises
     ------
     InstanceError
-        Naming the first terminal that lies inside an obstacle, too close to one, or outside
-        the boundary.
+        Naming the first obstacle too thin for the map's tolerance to resolve, or else the first
+        terminal that lies inside an obstacle, too close to one, or outside the boundary.
     """
     extent = map_extent(instance)
     tolerance = RELATIVE_TOLERANCE * extent
     radius = instance.robot_radius
     obstacles = [shapely.Polygon(ring) for ring in instance.obstacles]
-    blocked = shapely.unary_union(
-        [_inflate(poly, radius) for poly in obstacles] if radius > 0 else obstacles
-    )
+    pieces = [_inflate(poly, radius) for poly in obstacles] if radius > 0 else obstacles
+    _check_widths(pieces, radius, tolerance)
+    blocked = shapely.unary_union(pieces)
     if instance.boundary is not None:
         workspace = shapely.Polygon(instance.boundary)
         if radius > 0:
@@ -153,6 +156,48 @@ def free_space_of(instance: Instance) -> FreeSpace:
 
     _BUILT[key] = (weakref.ref(instance, forget), free)
     return free
+
+
+def _check_widths(pieces: list[BaseGeometry], radius: float, tolerance: float) -> None:
+    """Refuse an obstacle so thin that the tolerance would let a route pass through it.
+
+    Free space is tested grown by the tolerance, so a wall thinner than twice the tolerance is
+    no wall at all, and pieces thinner than the tolerance are dropped as rounding noise. The
+    tolerance is relative to the map's extent, which is floored at ``1e-4`` of the largest
+    coordinate, so far from the origin it grows: at ``x = 1e11`` it is 0.01, and a 1 mm wall
+    there would be driven through without a word.
+
+    *Narrow* means: the obstacle as the robot meets it (inflated by the robot's radius) holds no
+    disk :data:`MIN_WIDTH_TOLERANCES` tolerances across, i.e. it vanishes under a negative
+    buffer of half that. The margin of five times the "no wall" width keeps every refused map
+    far from the case that fails, and every real map (whose walls are millions of tolerances
+    thick) far from a refusal. An inflated obstacle holds a disk of the robot's radius, so with
+    a radius of at least half the limit there is nothing to test. Thin *parts* of an obstacle
+    that is thick elsewhere (a spike, a thin wall of a thick polygon) are not detected: like any
+    feature below the tolerance, they are outside the model.
+
+    Raises
+    ------
+    InstanceError
+        Naming the first narrow obstacle by its 0-based index in the file.
+    """
+    limit = MIN_WIDTH_TOLERANCES * tolerance
+    if not pieces or 2 * radius >= limit:
+        return
+    thin = shapely.is_empty(shapely.buffer(np.asarray(pieces, dtype=object), -limit / 2))
+    if not thin.any():
+        return
+    index = int(np.flatnonzero(thin)[0])
+    piece = pieces[index]
+    # Twice the area over the perimeter: a long wall's width, an estimate for other shapes.
+    width = 2 * piece.area / max(piece.length, tolerance)
+    raise InstanceError(
+        f"obstacle {index} is about {width:.3g} wide, narrower than the {limit:.3g} this map "
+        f"resolves ({MIN_WIDTH_TOLERANCES} times its tolerance, which grows with the map's size "
+        "and its distance from the origin); thicken the obstacle or move the map nearer the "
+        "origin",
+        f"obstacle {index}",
+    )
 
 
 def _inflate(polygon: shapely.Polygon, radius: float) -> BaseGeometry:
