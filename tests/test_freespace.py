@@ -148,9 +148,29 @@ def test_terminal_errors_name_the_element(kwargs, element, message) -> None:
 
 
 def test_terminals_on_vertices_edges_and_the_boundary_are_allowed() -> None:
+    from mdpp_opt.geometry.distances import distance_matrix
+
     box = ((0, 0), (10, 0), (10, 10), (0, 10))
     wedge = ((2, 0), (4, 0), (4, 4), (2, 2))
-    build_free_space(_instance((0, 5), (10, 10), [(2, 2), (1, 0), (4, 4)], [wedge], box))
+    # start on the boundary's edge, end on its corner; tasks on the wedge's vertex (2, 2), on the
+    # boundary's edge right beside the wedge, and on the wedge's vertex (4, 4).
+    instance = _instance((0, 5), (10, 10), [(2, 2), (1, 0), (4, 4)], [wedge], box)
+    free = build_free_space(instance)
+    for xy in instance.terminals:
+        point = shapely.Point(xy)
+        assert shapely.covers(free.tester, point), xy
+        # On the outline of free space, not pushed inside or outside it.
+        assert free.region.boundary.distance(point) <= free.tolerance, xy
+    f = distance_matrix(instance).distances
+    start, on_corner, beside, on_top, end = range(5)
+    # Straight segments that touch the wedge at a vertex or run along its edge are free.
+    assert f[start, on_corner] == pytest.approx(math.hypot(2, 3))
+    assert f[beside, on_corner] == pytest.approx(math.hypot(1, 2))
+    assert f[on_corner, on_top] == pytest.approx(math.hypot(2, 2))
+    assert f[on_top, end] == pytest.approx(math.hypot(6, 6))
+    # The straight line from (1, 0) to (4, 4) cuts the wedge: the path bends at (2, 2).
+    assert f[beside, on_top] == pytest.approx(math.hypot(1, 2) + math.hypot(2, 2))
+    assert np.isfinite(f).all()
 
 
 WALL_MM = 0.001
