@@ -45,11 +45,13 @@ def test_solving_a_loaded_instance_builds_free_space_once(builds: list[Instance]
     assert len(builds) == 1
 
 
-@pytest.mark.parametrize("command", ["validate", "solve"])
+@pytest.mark.parametrize(
+    "command", [["validate"], ["solve", "--solver", "held-karp"]], ids=["validate", "solve"]
+)
 def test_the_cli_builds_free_space_once(
-    command: str, builds: list[Instance], capsys: pytest.CaptureFixture[str]
+    command: list[str], builds: list[Instance], capsys: pytest.CaptureFixture[str]
 ) -> None:
-    assert main([command, str(PAPER)]) == 0, capsys.readouterr().err
+    assert main([command[0], str(PAPER), *command[1:]]) == 0, capsys.readouterr().err
     assert len(builds) == 1
 
 
