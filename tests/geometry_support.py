@@ -23,6 +23,7 @@ from mdpp_opt.geometry.distances import DistanceMatrix
 from mdpp_opt.geometry.freespace import FreeSpace, build_free_space
 from mdpp_opt.geometry.reference import brute_force_visibility
 from mdpp_opt.instance import Instance, Task
+from tests.random_maps import clear_point, clear_region
 
 Point = tuple[float, float]
 
@@ -168,7 +169,9 @@ def star_polygon(cx: float, cy: float, radii: Sequence[float], turn: float) -> l
 def float_maps(draw: st.DrawFn, max_obstacles: int = 5, radius: bool = True) -> dict[str, Any]:
     """Random star polygons (convex when the radii are equal), overlapping freely.
 
-    Returns keyword arguments of :func:`settle_instance`.
+    Points that land in an obstacle (or too close to one, or outside the boundary) are moved to
+    the nearest point well clear of them (:func:`~tests.random_maps.clear_point`), so almost
+    every example keeps all its points. Returns keyword arguments of :func:`settle_instance`.
     """
     obstacles = []
     for _ in range(draw(st.integers(1, max_obstacles))):
@@ -190,7 +193,9 @@ def float_maps(draw: st.DrawFn, max_obstacles: int = 5, radius: bool = True) -> 
     )
     robot = draw(st.sampled_from([0.0, 0.0, 0.15])) if radius else 0.0
     coordinate = st.floats(-1.5, 11.5)
-    points = draw(st.lists(st.tuples(coordinate, coordinate), min_size=2, max_size=7))
+    region = clear_region(obstacles, boundary, robot, shapely.box(-1.5, -1.5, 11.5, 11.5))
+    spot = st.tuples(coordinate, coordinate).map(lambda p: clear_point(region, p))
+    points = draw(st.lists(spot, min_size=2, max_size=7))
     return {"points": points, "obstacles": obstacles, "boundary": boundary, "radius": robot}
 
 

@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from mdpp_opt.errors import UnreachableError
-from mdpp_opt.geometry.distances import distance_matrix
+from mdpp_opt.geometry.distances import DistanceMatrix, distance_matrix
+from mdpp_opt.instance import Instance
 from mdpp_opt.ordering.enumeration import enumerate_orders
 from mdpp_opt.ordering.routing import COST_RESOLUTION, routing
 from mdpp_opt.readers.json_instance import instance_from_mapping
@@ -20,18 +21,24 @@ def scaling_slack(cost) -> float:
     return len(cost) * float(cost.max()) / COST_RESOLUTION
 
 
-@settings(
-    max_examples=220,
-    deadline=None,
-    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
-)
-@given(data=map_instances(max_tasks=6))
-def test_routing_matches_enumeration_on_random_maps(data: dict) -> None:
-    instance = instance_from_mapping(data)
+def _reachable_matrix(instance: Instance) -> DistanceMatrix:
+    """F of ``instance``; an enclosed pocket is refused correctly and the example rejected
+    (``assume``, so hypothesis counts it and keeps looking for maps it can use)."""
+    matrix: DistanceMatrix | None
     try:
         matrix = distance_matrix(instance)
     except UnreachableError:
-        return  # an enclosed pocket: correctly refused, nothing to order
+        matrix = None
+    assume(matrix is not None)
+    assert matrix is not None
+    return matrix
+
+
+@settings(max_examples=220, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(data=map_instances(max_tasks=6))
+def test_routing_matches_enumeration_on_random_maps(data: dict) -> None:
+    instance = instance_from_mapping(data)
+    matrix = _reachable_matrix(instance)
     k = matrix.size
     exact = enumerate_orders(matrix.distances, 0, k - 1)
     heuristic = routing(matrix.distances, 0, k - 1, time_limit=2, solution_limit=200, bound=False)
@@ -47,10 +54,7 @@ def test_routing_matches_enumeration_on_random_maps(data: dict) -> None:
 def test_closed_tours_agree_and_return_to_start(data: dict, extra: int) -> None:
     data["tasks"] = data["tasks"] + [data["start"]] * extra  # tasks on the start itself
     instance = instance_from_mapping(data)
-    try:
-        matrix = distance_matrix(instance)
-    except UnreachableError:
-        return
+    matrix = _reachable_matrix(instance)
     k = matrix.size
     exact = enumerate_orders(matrix.distances, 0, k - 1)
     heuristic = routing(matrix.distances, 0, k - 1, time_limit=2, solution_limit=200, bound=False)

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from mdpp_opt.errors import InstanceError
@@ -30,12 +30,12 @@ from tests.random_maps import map_instances
 SETTINGS = settings(
     max_examples=60,
     deadline=None,
-    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
+    suppress_health_check=[HealthCheck.too_slow],
 )
 SLOW = settings(
     max_examples=1500,
     deadline=None,
-    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
+    suppress_health_check=[HealthCheck.too_slow],
 )
 
 
@@ -43,17 +43,17 @@ def _grid_instance(data: dict):
     """The integer-grid map of ``tests.random_maps`` (touching, shared edges, on-edge points)."""
     instance = instance_from_mapping(data)
     try:
-        return instance, build_free_space(instance)
+        free = build_free_space(instance)
     except InstanceError:
         # The strategy only keeps points out of obstacle interiors; merged margins are refused
-        # correctly, and that path has its own tests.
-        return None, None
+        # correctly, and that path has its own tests. Rejected, so hypothesis counts it.
+        free = None
+    assume(free is not None)
+    return instance, free
 
 
 def _fast_equals_brute_on_grid(data: dict) -> None:
     instance, free = _grid_instance(data)
-    if instance is None:
-        return
     terminals = np.asarray(instance.terminals, dtype=float)
     fast = terminal_distances(free, terminals)
     assert_same_f(fast.distances, brute_force_f(free, terminals))
@@ -94,8 +94,9 @@ def test_fast_f_equals_brute_force_on_float_maps_long(kwargs: dict) -> None:
     _fast_equals_brute_on_floats(kwargs)
 
 
-def _fast_equals_brute_on_grid_with_radius(data: dict, radius: float) -> None:
+def _fast_equals_brute_on_grid_with_radius(data: dict) -> None:
     # Touching and overlapping grid obstacles with a robot radius: fans merge and pinch.
+    radius = data["robot_radius"]
     points = [data["start"], *data["tasks"], data["end"]]
     instance, free = settle_instance(points, data["obstacles"], data.get("boundary"), radius)
     terminals = np.asarray(instance.terminals, dtype=float)
@@ -104,17 +105,17 @@ def _fast_equals_brute_on_grid_with_radius(data: dict, radius: float) -> None:
     check_paths(instance, fast)
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=list(HealthCheck))
-@given(data=map_instances(max_tasks=4), radius=st.sampled_from([0.25, 0.5]))
-def test_fast_f_equals_brute_force_on_grid_maps_with_radius(data: dict, radius: float) -> None:
-    _fast_equals_brute_on_grid_with_radius(data, radius)
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(data=map_instances(max_tasks=4, radii=(0.25, 0.5)))
+def test_fast_f_equals_brute_force_on_grid_maps_with_radius(data: dict) -> None:
+    _fast_equals_brute_on_grid_with_radius(data)
 
 
 @pytest.mark.slow
-@settings(max_examples=400, deadline=None, suppress_health_check=list(HealthCheck))
-@given(data=map_instances(max_tasks=5), radius=st.sampled_from([0.1, 0.25, 0.5, 1.0]))
-def test_fast_f_equals_brute_force_on_grid_maps_with_radius_long(data: dict, radius: float) -> None:
-    _fast_equals_brute_on_grid_with_radius(data, radius)
+@settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(data=map_instances(max_tasks=5, radii=(0.1, 0.25, 0.5, 1.0)))
+def test_fast_f_equals_brute_force_on_grid_maps_with_radius_long(data: dict) -> None:
+    _fast_equals_brute_on_grid_with_radius(data)
 
 
 @SETTINGS
