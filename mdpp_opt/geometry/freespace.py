@@ -5,8 +5,11 @@ the obstacles with that disk; the workspace boundary shrinks by the same disk. S
 offset exactly by ``r``; the disk's arcs at corners are replaced by circumscribed polylines whose
 sides span at most ``2 pi / ARC_SIDES``, so every point of the modelled outline is at least ``r``
 from the original obstacle (the path keeps its clearance) and at most ``r / cos(pi / ARC_SIDES)``
-from it (about 2% more, and only at corners).
-See ``models/visibility.md`` for the tolerance policy.
+from it (about 2% more, and only at corners). Obstacles too thin for the map's tolerance are
+refused (:func:`_check_widths`); see ``models/visibility.md`` for the tolerance policy.
+
+:func:`build_free_space` builds; :func:`free_space_of` builds once per instance object and hands
+the same free space to every later stage (reading checks it, planning reuses it).
 """
 
 from __future__ import annotations
