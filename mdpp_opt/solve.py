@@ -6,8 +6,8 @@ import logging
 import math
 import time
 
-from mdpp_opt.distances import distance_matrix
 from mdpp_opt.errors import SearchInterrupted, SolverError
+from mdpp_opt.geometry.distances import distance_matrix
 from mdpp_opt.instance import Instance
 from mdpp_opt.ordering.metric import metric_cost
 from mdpp_opt.ordering.problem import POLISH_MIN_NODES, Problem

@@ -9,7 +9,7 @@ import pytest
 import shapely
 
 from mdpp_opt.errors import InstanceError
-from mdpp_opt.freespace import ARC_SIDES, RELATIVE_TOLERANCE, build_free_space
+from mdpp_opt.geometry.freespace import ARC_SIDES, RELATIVE_TOLERANCE, build_free_space
 from mdpp_opt.instance import Instance, Task
 
 SQUARE = ((0.0, 0.0), (2.0, 0.0), (2.0, 2.0), (0.0, 2.0))
@@ -148,15 +148,83 @@ def test_terminal_errors_name_the_element(kwargs, element, message) -> None:
 
 
 def test_terminals_on_vertices_edges_and_the_boundary_are_allowed() -> None:
+    from mdpp_opt.geometry.distances import distance_matrix
+
     box = ((0, 0), (10, 0), (10, 10), (0, 10))
     wedge = ((2, 0), (4, 0), (4, 4), (2, 2))
-    build_free_space(_instance((0, 5), (10, 10), [(2, 2), (1, 0), (4, 4)], [wedge], box))
+    # start on the boundary's edge, end on its corner; tasks on the wedge's vertex (2, 2), on the
+    # boundary's edge right beside the wedge, and on the wedge's vertex (4, 4).
+    instance = _instance((0, 5), (10, 10), [(2, 2), (1, 0), (4, 4)], [wedge], box)
+    free = build_free_space(instance)
+    for xy in instance.terminals:
+        point = shapely.Point(xy)
+        assert shapely.covers(free.tester, point), xy
+        # On the outline of free space, not pushed inside or outside it.
+        assert free.region.boundary.distance(point) <= free.tolerance, xy
+    f = distance_matrix(instance).distances
+    start, on_corner, beside, on_top, end = range(5)
+    # Straight segments that touch the wedge at a vertex or run along its edge are free.
+    assert f[start, on_corner] == pytest.approx(math.hypot(2, 3))
+    assert f[beside, on_corner] == pytest.approx(math.hypot(1, 2))
+    assert f[on_corner, on_top] == pytest.approx(math.hypot(2, 2))
+    assert f[on_top, end] == pytest.approx(math.hypot(6, 6))
+    # The straight line from (1, 0) to (4, 4) cuts the wedge: the path bends at (2, 2).
+    assert f[beside, on_top] == pytest.approx(math.hypot(1, 2) + math.hypot(2, 2))
+    assert np.isfinite(f).all()
+
+
+WALL_MM = 0.001
+
+
+def _wall_instance(x0: float, radius: float = 0.0) -> Instance:
+    """A 1 mm x 10 m wall at ``x = x0`` between start and end (obstacle 1), and a thick
+    obstacle 0 out of the way, so the message must pick the right one."""
+    wall = ((x0, -5.0), (x0 + WALL_MM, -5.0), (x0 + WALL_MM, 5.0), (x0, 5.0))
+    block = ((x0 - 1, 7.0), (x0 + 1, 7.0), (x0 + 1, 9.0), (x0 - 1, 9.0))
+    return _instance(start=(x0 - 3, 0.0), end=(x0 + 3, 0.0), obstacles=[block, wall], radius=radius)
+
+
+def test_a_thin_wall_far_from_the_origin_is_refused_naming_it() -> None:
+    from mdpp_opt.geometry.distances import distance_matrix
+
+    # At x = 1e11 the tolerance is 0.01: the wall used to vanish and the route went straight
+    # through it (F = 6).
+    with pytest.raises(
+        InstanceError, match=r"^obstacle 1 is about 0\.001\d* wide, narrower"
+    ) as info:
+        distance_matrix(_wall_instance(1e11))
+    assert info.value.element == "obstacle 1"
+    assert "\n" not in str(info.value)
+
+
+def test_the_same_thin_wall_near_the_origin_is_walked_around() -> None:
+    from mdpp_opt.geometry.distances import distance_matrix
+
+    instance = _wall_instance(0.0)
+    matrix = distance_matrix(instance)
+    around = math.hypot(3, 5) + WALL_MM + math.hypot(3 - WALL_MM, 5)
+    assert matrix.distances[0, 1] == pytest.approx(around, rel=1e-12)
+    path = shapely.LineString(matrix.path(0, 1))
+    assert not path.crosses(shapely.Polygon(instance.obstacles[1]))
+
+
+def test_a_robot_radius_makes_a_thin_wall_far_away_thick_enough() -> None:
+    from mdpp_opt.geometry.distances import distance_matrix
+
+    # The robot meets the wall inflated by its radius: 1 m thick, which the map resolves, so
+    # the route goes around it and keeps its clearance.
+    instance = _wall_instance(1e11, radius=0.5)
+    matrix = distance_matrix(instance)
+    assert matrix.distances[0, 1] > 2 * math.hypot(3, 5)
+    path = shapely.LineString(matrix.path(0, 1) - (1e11, 0))
+    wall = shapely.Polygon(np.asarray(instance.obstacles[1]) - (1e11, 0))
+    assert wall.distance(path) >= 0.5 * (1 - 1e-6)
 
 
 def test_a_sharp_corner_keeps_its_fan_in_the_union() -> None:
     # Found by hypothesis: GEOS's union of this triangle's rectangles and fans dropped the fan at
     # its sharp corner near (0, 4.21), and the path from (0, 0) to (0, 5) passed 0.075 from it.
-    from mdpp_opt.distances import terminal_distances
+    from mdpp_opt.geometry.distances import terminal_distances
 
     triangle = (
         (3.4405364788358543, 5.774074123704043),
