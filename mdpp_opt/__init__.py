@@ -5,14 +5,42 @@ Public API::
     instance = load_instance("instances/paper.json")
     plan = solve(instance, solver="auto", time_limit=10, seed=0)
     matrix = distance_matrix(instance)
+
+The names are imported on first use (PEP 562), not with the package: every ``mdpp`` command is
+a new process, and ``import mdpp_opt`` (which ``mdpp --help`` does too) would otherwise load
+numpy, shapely and scipy before a single argument is read.
 """
 
-from mdpp_opt.distances import DistanceMatrix, distance_matrix
-from mdpp_opt.errors import InstanceError, MdppError, SolverError, UnreachableError
-from mdpp_opt.instance import Instance, Task
-from mdpp_opt.plan import Leg, Plan
-from mdpp_opt.readers import load_instance
-from mdpp_opt.solve import solve
+from __future__ import annotations
+
+import importlib
+import sys
+import types
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from mdpp_opt.distances import DistanceMatrix, distance_matrix
+    from mdpp_opt.errors import InstanceError, MdppError, SolverError, UnreachableError
+    from mdpp_opt.instance import Instance, Task
+    from mdpp_opt.plan import Leg, Plan
+    from mdpp_opt.readers import load_instance
+    from mdpp_opt.solve import solve
+
+_SOURCES: dict[str, str] = {
+    # One line per public name: the module that defines it (imported on first access).
+    "DistanceMatrix": "mdpp_opt.distances",
+    "distance_matrix": "mdpp_opt.distances",
+    "InstanceError": "mdpp_opt.errors",
+    "MdppError": "mdpp_opt.errors",
+    "SolverError": "mdpp_opt.errors",
+    "UnreachableError": "mdpp_opt.errors",
+    "Instance": "mdpp_opt.instance",
+    "Task": "mdpp_opt.instance",
+    "Leg": "mdpp_opt.plan",
+    "Plan": "mdpp_opt.plan",
+    "load_instance": "mdpp_opt.readers",
+    "solve": "mdpp_opt.solve",
+}
 
 __all__ = [
     "DistanceMatrix",
@@ -28,3 +56,35 @@ __all__ = [
     "load_instance",
     "solve",
 ]
+
+
+def __getattr__(name: str) -> object:
+    """Import the module that defines public ``name`` and bind the name here for next time."""
+    try:
+        source = _SOURCES[name]
+    except KeyError:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
+    value = getattr(importlib.import_module(source), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *__all__})
+
+
+class _Package(types.ModuleType):
+    """The package module, keeping a public function over a submodule of the same name.
+
+    After importing a submodule, Python binds it on its package (``mdpp_opt.solve = <module>``).
+    With the names imported lazily, ``mdpp_opt.solve`` would then be the module, not the
+    function, whenever something imported ``mdpp_opt.solve`` (the module) first.
+    """
+
+    def __setattr__(self, name: str, value: object) -> None:
+        if isinstance(value, types.ModuleType) and _SOURCES.get(name) == value.__name__:
+            value = getattr(value, name)
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package

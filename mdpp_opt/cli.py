@@ -3,6 +3,11 @@
 The only module that prints, reads arguments or chooses an exit code. Library errors
 (:class:`~mdpp_opt.errors.MdppError`) become one ``error: ...`` line on stderr and exit code 2;
 Ctrl-C during a search writes the best plan found so far and exits with 130.
+
+Every command is a new process, so start-up time matters: loading this module imports only
+the standard library and :mod:`mdpp_opt.errors`, the parser is built from static tuples, and
+each command imports what it needs when it runs (``validate`` never loads OR-Tools, numba or
+matplotlib; ``--help`` not even numpy).
 """
 
 from __future__ import annotations
@@ -16,14 +21,23 @@ from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn
 
 from mdpp_opt.errors import MdppError, SearchInterrupted
-from mdpp_opt.instance import Instance
 
 if TYPE_CHECKING:
+    from mdpp_opt.instance import Instance
     from mdpp_opt.ordering.base import Incumbent
 
 EXIT_OK = 0
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
+
+SOLVER_NAMES = ("auto", "enumerate", "cp-sat", "held-karp", "routing")
+"""The ``--solver`` choices: :data:`mdpp_opt.ordering.registry.SOLVER_NAMES`, spelled out
+because importing the registry imports :mod:`mdpp_opt.ordering` and with it numpy
+(tests/test_startup.py checks that the two agree)."""
+
+GENERATE_KINDS = ("convex", "nonconvex", "warehouse")
+"""The ``generate --kind`` choices: :data:`mdpp_opt.generate.KINDS`, spelled out because
+importing the generator imports numpy and shapely (tests/test_startup.py checks they agree)."""
 
 PLAN_FORMATS = (".json", ".geojson")
 MATRIX_FORMATS = (".csv", ".npy")
@@ -44,7 +58,7 @@ class _Parser(argparse.ArgumentParser):
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``mdpp`` command; returns the exit code."""
     try:
-        parser = build_parser()  # imports the solvers (OR-Tools): Ctrl-C may land here too
+        parser = build_parser()
         args = parser.parse_args(argv)
         from mdpp_opt.progress import reporting
 
@@ -65,8 +79,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from mdpp_opt.ordering.registry import SOLVER_NAMES
-
+    """The ``mdpp`` argument parser; builds from static tuples and imports nothing heavy."""
     parser = _Parser(
         prog="mdpp",
         description=(
@@ -503,8 +516,6 @@ INSTANCE_FORMATS = (".json", ".geojson")
 
 
 def _add_generate_command(commands: argparse._SubParsersAction) -> None:
-    from mdpp_opt.generate import KINDS
-
     generate = commands.add_parser(
         "generate",
         help="write a random valid instance",
@@ -525,7 +536,10 @@ def _add_generate_command(commands: argparse._SubParsersAction) -> None:
         "--robot-radius", type=_radius, default=0.0, metavar="R", help="robot radius (default 0)"
     )
     generate.add_argument(
-        "--kind", choices=KINDS, default="convex", help="layout of the obstacles (default convex)"
+        "--kind",
+        choices=GENERATE_KINDS,
+        default="convex",
+        help="layout of the obstacles (default convex)",
     )
     generate.add_argument("--name", help="instance name (default: spelled from the arguments)")
     generate.add_argument(
