@@ -5,9 +5,9 @@ The only module that prints, reads arguments or chooses an exit code. Library er
 Ctrl-C during a search writes the best plan found so far and exits with 130.
 
 Every command is a new process, so start-up time matters: loading this module imports only
-the standard library and :mod:`mdpp_opt.errors`, the parser is built from static tuples, and
-each command imports what it needs when it runs (``validate`` never loads OR-Tools, numba or
-matplotlib; ``--help`` not even numpy).
+the standard library, :mod:`mdpp_opt.errors` and :mod:`mdpp_opt.seed`, the parser is built from
+static tuples, and each command imports what it needs when it runs (``validate`` never loads
+OR-Tools, numba or matplotlib; ``--help`` not even numpy).
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn
 
 from mdpp_opt.errors import MdppError, SearchInterrupted
+from mdpp_opt.seed import SEED_LIMIT
 
 if TYPE_CHECKING:
     from mdpp_opt.instance import Instance
@@ -104,7 +105,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="ordering solver (default auto)",
     )
     _time_limit_argument(solve)
-    solve.add_argument("--seed", type=int, default=0, help="seed for randomised searches")
+    _seed_argument(solve, "seed for randomised searches")
     solve.add_argument("--plot", metavar="FIG", help="also draw the plan (.png or .svg)")
     solve.add_argument(
         "--json", action="store_true", help="print the plan JSON instead of a summary"
@@ -161,7 +162,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _instance_argument(compare)
     _time_limit_argument(compare)
-    compare.add_argument("--seed", type=int, default=0, help="seed for randomised searches")
+    _seed_argument(compare, "seed for randomised searches")
     _verbosity_arguments(compare)
     compare.set_defaults(run=run_compare)
     _add_plot_command(commands)
@@ -201,6 +202,21 @@ def _time_limit_argument(parser: argparse.ArgumentParser) -> None:
         metavar="S",
         help="seconds for the ordering search (default: the solver's own)",
     )
+
+
+def _seed_argument(parser: argparse.ArgumentParser, what: str) -> None:
+    parser.add_argument("--seed", type=_seed, default=0, metavar="N", help=f"{what} (default 0)")
+
+
+def _seed(text: str) -> int:
+    """A seed every solver accepts (see :mod:`mdpp_opt.seed`), else a usage error."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid int value: {text!r}") from None  # as type=int
+    if not 0 <= value < SEED_LIMIT:
+        raise argparse.ArgumentTypeError(f"must be between 0 and {SEED_LIMIT - 1}, got {text}")
+    return value
 
 
 def _positive_seconds(text: str) -> float:
@@ -531,7 +547,7 @@ def _add_generate_command(commands: argparse._SubParsersAction) -> None:
         "--obstacles", type=_count, required=True, metavar="N", help="obstacles (shelves)"
     )
     generate.add_argument("--tasks", type=_count, required=True, metavar="T", help="task points")
-    generate.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    _seed_argument(generate, "random seed")
     generate.add_argument(
         "--robot-radius", type=_radius, default=0.0, metavar="R", help="robot radius (default 0)"
     )

@@ -14,6 +14,7 @@ from mdpp_opt.ordering.base import Incumbent
 from mdpp_opt.ordering.metric import metric_cost
 from mdpp_opt.plan import Plan, build_plan
 from mdpp_opt.progress import stage
+from mdpp_opt.seed import check_seed
 
 logger = logging.getLogger(__name__)
 
@@ -41,7 +42,7 @@ def solve(
     time_limit
         Seconds for the ordering search; ``None`` leaves the solver's default.
     seed
-        Seed for randomised searches.
+        Seed for randomised searches: a whole number from 0 to ``2**31 - 1``.
     incumbent
         Receives every improving order and carries stop requests (Ctrl-C); when a stop is
         requested the solver returns its best order so far with status ``"feasible"``.
@@ -51,8 +52,9 @@ def solve(
     InstanceError
         For terminals outside free space or unreachable.
     SolverError
-        For an unknown solver, a bad time limit, or a size the solver refuses.
+        For an unknown solver, a bad time limit or seed, or a size the solver refuses.
     """
+    seed = check_seed(seed)  # before any work: a bad seed would fail deep inside a search
     if time_limit is not None and (
         isinstance(time_limit, bool)
         or not isinstance(time_limit, int | float)
