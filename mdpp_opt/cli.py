@@ -2,7 +2,9 @@
 
 The only module that prints, reads arguments or chooses an exit code. Library errors
 (:class:`~mdpp_opt.errors.MdppError`) become one ``error: ...`` line on stderr and exit code 2;
-Ctrl-C during a search writes the best plan found so far and exits with 130.
+Ctrl-C during a search writes the best plan found so far and exits with 130; any other
+exception is a bug: one ``error: internal error: ...`` line (the traceback with ``-v``) and
+exit code 70.
 
 Every command is a new process, so start-up time matters: loading this module imports only
 the standard library, :mod:`mdpp_opt.errors` and :mod:`mdpp_opt.seed`, the parser is built from
@@ -29,6 +31,8 @@ if TYPE_CHECKING:
 
 EXIT_OK = 0
 EXIT_BAD_INPUT = 2
+EXIT_SOFTWARE = 70
+"""An internal error, i.e. a bug (``EX_SOFTWARE`` in BSD's ``sysexits.h``)."""
 EXIT_INTERRUPTED = 130
 
 SOLVER_NAMES = ("auto", "enumerate", "cp-sat", "held-karp", "routing")
@@ -58,13 +62,15 @@ class _Parser(argparse.ArgumentParser):
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``mdpp`` command; returns the exit code."""
+    verbosity = 0
     try:
         parser = build_parser()
         args = parser.parse_args(argv)
+        verbosity = getattr(args, "verbose", 0)
         from mdpp_opt.progress import reporting
 
         # Progress lines (stderr on a terminal) or the --verbose log, for this command only.
-        with reporting(getattr(args, "verbose", 0), getattr(args, "quiet", False)):
+        with reporting(verbosity, getattr(args, "quiet", False)):
             return int(args.run(args) or EXIT_OK)
     except SearchInterrupted as exc:
         print(f"interrupted: {exc}", file=sys.stderr)
@@ -77,6 +83,26 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_INTERRUPTED
     except BrokenPipeError:
         return EXIT_OK
+    except Exception as exc:  # every other exception is a bug: say so in one line
+        return _internal_error(exc, verbosity)
+
+
+def _internal_error(exc: Exception, verbosity: int) -> int:
+    """Report an unexpected exception: one line, with ``-v`` after its traceback; exit code 70.
+
+    Its own exit code keeps a crash apart from bad input (2) and from ``compare``'s
+    "solvers contradict" (1), which is what an uncaught exception used to exit with.
+    """
+    detail = " ".join(str(exc).split())  # one line, whatever the message holds
+    what = f"{type(exc).__name__}: {detail}" if detail else type(exc).__name__
+    if verbosity > 0:
+        import traceback
+
+        traceback.print_exception(exc, file=sys.stderr)
+        print(f"error: internal error: {what}", file=sys.stderr)
+    else:
+        print(f"error: internal error: {what} (run with -v for details)", file=sys.stderr)
+    return EXIT_SOFTWARE
 
 
 def build_parser() -> argparse.ArgumentParser:
