@@ -28,6 +28,8 @@ from mdpp_opt.seed import SEED_LIMIT
 if TYPE_CHECKING:
     from mdpp_opt.instance import Instance
     from mdpp_opt.ordering.base import Incumbent
+    from mdpp_opt.plan import Plan
+    from mdpp_opt.writers.outputs import Output
 
 EXIT_OK = 0
 EXIT_BAD_INPUT = 2
@@ -295,7 +297,9 @@ def run_solve(args: argparse.Namespace) -> int:
             seed=args.seed,
             incumbent=incumbent,
         )
-    _write_plan_outputs(args, instance, plan)
+    # Every output is rendered before any is written: a figure that fails, or Ctrl-C while it
+    # is drawn, must not leave the plan file behind.
+    _write_outputs(_plan_outputs(args, instance, plan))
     if args.json:
         from mdpp_opt.writers.plan_json import plan_to_json
 
@@ -308,22 +312,36 @@ def run_solve(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _write_plan_outputs(args: argparse.Namespace, instance: Instance, plan: object) -> None:
-    from mdpp_opt.writers.atomic import write_atomic
-
+def _plan_outputs(args: argparse.Namespace, instance: Instance, plan: Plan) -> list[Output]:
+    """The plan file and the figure that ``solve`` was asked for, rendered in memory."""
+    outputs: list[Output] = []
     if args.output:
         if args.output.lower().endswith(".geojson"):
             from mdpp_opt.writers.plan_geojson import plan_to_geojson
 
-            write_atomic(args.output, plan_to_geojson(plan, instance))
+            outputs.append((args.output, plan_to_geojson(plan, instance)))
         else:
             from mdpp_opt.writers.plan_json import plan_to_json
 
-            write_atomic(args.output, plan_to_json(plan))
-    if getattr(args, "plot", None):
-        from mdpp_opt.plotting import save_figure
+            outputs.append((args.output, plan_to_json(plan)))
+    if args.plot:
+        outputs.append((args.plot, _render_figure(instance, plan, args.plot)))
+    return outputs
 
-        save_figure(instance, plan, args.plot)
+
+def _render_figure(instance: Instance, plan: Plan | None, path: str) -> bytes:
+    """The picture for ``path`` (its extension gives the format) as bytes."""
+    from mdpp_opt.plotting import render_figure
+
+    _stage(f"drawing {path}...")
+    return render_figure(instance, plan, Path(path).suffix.lower()[1:])
+
+
+def _write_outputs(outputs: Sequence[Output]) -> None:
+    """Write every output atomically, all of them or none (:mod:`mdpp_opt.writers.outputs`)."""
+    from mdpp_opt.writers.outputs import write_all
+
+    write_all(outputs)
 
 
 @contextmanager
@@ -398,7 +416,6 @@ def run_matrix(args: argparse.Namespace) -> int:
 
     from mdpp_opt.distances import distance_matrix
     from mdpp_opt.readers import load_instance
-    from mdpp_opt.writers.atomic import write_atomic
 
     _check_output(args.output, MATRIX_FORMATS, "matrix file")
     if args.which is not None and not args.all_nodes:
@@ -417,9 +434,9 @@ def run_matrix(args: argparse.Namespace) -> int:
     if args.output.lower().endswith(".npy"):
         buffer = io.BytesIO()
         np.save(buffer, np.asarray(values))
-        write_atomic(args.output, buffer.getvalue())
+        _write_outputs([(args.output, buffer.getvalue())])
     else:
-        write_atomic(args.output, matrix_to_csv(labels, values))
+        _write_outputs([(args.output, matrix_to_csv(labels, values))])
     return EXIT_OK
 
 
@@ -539,7 +556,6 @@ def _add_plot_command(commands: argparse._SubParsersAction) -> None:
 
 
 def run_plot(args: argparse.Namespace) -> int:
-    from mdpp_opt.plotting import save_figure
     from mdpp_opt.readers import load_instance
 
     _check_output(args.output, FIGURE_FORMATS, "figure file")
@@ -549,8 +565,7 @@ def run_plot(args: argparse.Namespace) -> int:
         from mdpp_opt.readers.plan_json import load_plan
 
         plan = load_plan(args.plan, instance)
-    _stage(f"drawing {args.output}...")
-    save_figure(instance, plan, args.output)
+    _write_outputs([(args.output, _render_figure(instance, plan, args.output))])
     return EXIT_OK
 
 
@@ -613,7 +628,6 @@ def _radius(text: str) -> float:
 
 def run_generate(args: argparse.Namespace) -> int:
     from mdpp_opt.generate import generate_instance
-    from mdpp_opt.writers.atomic import write_atomic
 
     _check_output(args.output, INSTANCE_FORMATS, "instance file")
     _stage(f"generating {args.kind} instance ({args.obstacles} obstacles, {args.tasks} tasks)...")
@@ -628,11 +642,12 @@ def run_generate(args: argparse.Namespace) -> int:
     if args.output.lower().endswith(".geojson"):
         from mdpp_opt.writers.plan_geojson import instance_to_geojson
 
-        write_atomic(args.output, instance_to_geojson(instance))
+        text = instance_to_geojson(instance)
     else:
         from mdpp_opt.writers.instance_json import instance_to_json
 
-        write_atomic(args.output, instance_to_json(instance))
+        text = instance_to_json(instance)
+    _write_outputs([(args.output, text)])
     if not args.quiet:
         print(
             f"wrote {args.output}: {instance.name}, {len(instance.obstacles)} obstacles, "

@@ -13,6 +13,7 @@ n-th one is labelled.
 
 from __future__ import annotations
 
+import io
 import logging
 import math
 import os
@@ -171,6 +172,33 @@ def plot_instance(instance: Instance, plan: Plan | None = None) -> Figure:
     return fig
 
 
+def render_figure(instance: Instance, plan: Plan | None, file_format: str) -> bytes:
+    """Draw the figure and return the file's bytes, without writing anything.
+
+    Parameters
+    ----------
+    instance, plan
+        As for :func:`plot_instance`.
+    file_format
+        ``"png"`` or ``"svg"``.
+
+    Raises
+    ------
+    ValueError
+        For any other format.
+    """
+    if f".{file_format}" not in FIGURE_FORMATS:
+        raise ValueError(f"figure format must be one of {FIGURE_FORMATS}, got {file_format!r}")
+    fig = plot_instance(instance, plan)
+    buffer = io.BytesIO()
+    # No timestamps in the files: the same plan gives the same bytes.
+    metadata = {"Date": None} if file_format == "svg" else {"Software": "mdpp-opt"}
+    # A fixed salt makes the SVG's generated ids, hence the whole file, reproducible.
+    with matplotlib.rc_context({"svg.hashsalt": "mdpp-opt"}):
+        fig.savefig(buffer, format=file_format, dpi=150, metadata=metadata)
+    return buffer.getvalue()
+
+
 def save_figure(instance: Instance, plan: Plan | None, path: str | os.PathLike[str]) -> None:
     """Draw and write the figure; the format (PNG or SVG) follows the file's extension.
 
@@ -183,16 +211,7 @@ def save_figure(instance: Instance, plan: Plan | None, path: str | os.PathLike[s
     if suffix not in FIGURE_FORMATS:
         raise ValueError(f"figure format must be one of {FIGURE_FORMATS}, got {suffix!r}")
     logger.info("drawing %s", target)
-    fig = plot_instance(instance, plan)
-    import io
-
-    buffer = io.BytesIO()
-    # No timestamps in the files: the same plan gives the same bytes.
-    metadata = {"Date": None} if suffix == ".svg" else {"Software": "mdpp-opt"}
-    # A fixed salt makes the SVG's generated ids, hence the whole file, reproducible.
-    with matplotlib.rc_context({"svg.hashsalt": "mdpp-opt"}):
-        fig.savefig(buffer, format=suffix[1:], dpi=150, metadata=metadata)
-    write_atomic(target, buffer.getvalue())
+    write_atomic(target, render_figure(instance, plan, suffix[1:]))
 
 
 def _extent(instance: Instance, plan: Plan | None) -> tuple[float, float, float, float]:
