@@ -1,7 +1,7 @@
 """Every command through the CLI entry point: its success path and its error path.
 
-Error paths check the contract in DESIGN.md: exit code 2, exactly one ``error:`` line on
-stderr, no traceback, and no output file written.
+Error paths check the contract in README.md ("Exit codes"): exit code 2, exactly one
+``error:`` line on stderr, no traceback, and no output file written.
 """
 
 from __future__ import annotations

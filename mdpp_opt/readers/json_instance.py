@@ -1,4 +1,4 @@
-"""Instance JSON (the contract in DESIGN.md) to :class:`~mdpp_opt.instance.Instance`."""
+"""Instance JSON (README.md, "Formats") to :class:`~mdpp_opt.instance.Instance`."""
 
 from __future__ import annotations
 

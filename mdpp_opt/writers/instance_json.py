@@ -1,4 +1,4 @@
-"""Instance JSON (the contract in DESIGN.md) from an :class:`~mdpp_opt.instance.Instance`."""
+"""Instance JSON (README.md, "Formats") from an :class:`~mdpp_opt.instance.Instance`."""
 
 from __future__ import annotations
 

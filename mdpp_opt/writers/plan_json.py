@@ -1,4 +1,4 @@
-"""Plan JSON, the contract in DESIGN.md."""
+"""Plan JSON (``solve -o plan.json``; README.md, "Formats") from a :class:`~mdpp_opt.plan.Plan`."""
 
 from __future__ import annotations
 
