@@ -2,7 +2,14 @@
 
 The only module that prints, reads arguments or chooses an exit code. Library errors
 (:class:`~mdpp_opt.errors.MdppError`) become one ``error: ...`` line on stderr and exit code 2;
-Ctrl-C during a search writes the best plan found so far and exits with 130.
+Ctrl-C during a search writes the best plan found so far and exits with 130; any other
+exception is a bug: one ``error: internal error: ...`` line (the traceback with ``-v``) and
+exit code 70.
+
+Every command is a new process, so start-up time matters: loading this module imports only
+the standard library, :mod:`mdpp_opt.errors` and :mod:`mdpp_opt.seed`, the parser is built from
+static tuples, and each command imports what it needs when it runs (``validate`` never loads
+OR-Tools, numba or matplotlib; ``--help`` not even numpy).
 """
 
 from __future__ import annotations
@@ -16,15 +23,29 @@ from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn
 
 from mdpp_opt.errors import MdppError, SearchInterrupted
-from mdpp_opt.instance import Instance
+from mdpp_opt.seed import SEED_LIMIT
 
 if TYPE_CHECKING:
+    from mdpp_opt.instance import Instance
     from mdpp_opt.ordering.result import Incumbent
     from mdpp_opt.ordering.stop import StopRequest
+    from mdpp_opt.plan import Plan
+    from mdpp_opt.writers.outputs import Output
 
 EXIT_OK = 0
 EXIT_BAD_INPUT = 2
+EXIT_SOFTWARE = 70
+"""An internal error, i.e. a bug (``EX_SOFTWARE`` in BSD's ``sysexits.h``)."""
 EXIT_INTERRUPTED = 130
+
+SOLVER_NAMES = ("auto", "enumerate", "cp-sat", "held-karp", "routing")
+"""The ``--solver`` choices: :data:`mdpp_opt.ordering.registry.SOLVER_NAMES`, spelled out
+because importing the registry imports :mod:`mdpp_opt.ordering` and with it numpy
+(tests/test_startup.py checks that the two agree)."""
+
+GENERATE_KINDS = ("convex", "nonconvex", "warehouse")
+"""The ``generate --kind`` choices: :data:`mdpp_opt.generate.KINDS`, spelled out because
+importing the generator imports numpy and shapely (tests/test_startup.py checks they agree)."""
 
 PLAN_FORMATS = (".json", ".geojson")
 MATRIX_FORMATS = (".csv", ".npy")
@@ -44,13 +65,15 @@ class _Parser(argparse.ArgumentParser):
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``mdpp`` command; returns the exit code."""
+    verbosity = 0
     try:
-        parser = build_parser()  # imports the solvers (OR-Tools): Ctrl-C may land here too
+        parser = build_parser()
         args = parser.parse_args(argv)
+        verbosity = getattr(args, "verbose", 0)
         from mdpp_opt.progress import reporting
 
         # Progress lines (stderr on a terminal) or the --verbose log, for this command only.
-        with reporting(getattr(args, "verbose", 0), getattr(args, "quiet", False)):
+        with reporting(verbosity, getattr(args, "quiet", False)):
             return int(args.run(args) or EXIT_OK)
     except SearchInterrupted as exc:
         print(f"interrupted: {exc}", file=sys.stderr)
@@ -63,11 +86,30 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_INTERRUPTED
     except BrokenPipeError:
         return EXIT_OK
+    except Exception as exc:  # every other exception is a bug: say so in one line
+        return _internal_error(exc, verbosity)
+
+
+def _internal_error(exc: Exception, verbosity: int) -> int:
+    """Report an unexpected exception: one line, with ``-v`` after its traceback; exit code 70.
+
+    Its own exit code keeps a crash apart from bad input (2) and from ``compare``'s
+    "solvers contradict" (1), which is what an uncaught exception used to exit with.
+    """
+    detail = " ".join(str(exc).split())  # one line, whatever the message holds
+    what = f"{type(exc).__name__}: {detail}" if detail else type(exc).__name__
+    if verbosity > 0:
+        import traceback
+
+        traceback.print_exception(exc, file=sys.stderr)
+        print(f"error: internal error: {what}", file=sys.stderr)
+    else:
+        print(f"error: internal error: {what} (run with -v for details)", file=sys.stderr)
+    return EXIT_SOFTWARE
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from mdpp_opt.ordering.registry import SOLVER_NAMES
-
+    """The ``mdpp`` argument parser; builds from static tuples and imports nothing heavy."""
     parser = _Parser(
         prog="mdpp",
         description=(
@@ -92,7 +134,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="ordering solver (default auto)",
     )
     _time_limit_argument(solve)
-    solve.add_argument("--seed", type=int, default=0, help="seed for randomised searches")
+    _seed_argument(solve, "seed for randomised searches")
     solve.add_argument("--plot", metavar="FIG", help="also draw the plan (.png or .svg)")
     solve.add_argument(
         "--json", action="store_true", help="print the plan JSON instead of a summary"
@@ -149,7 +191,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _instance_argument(compare)
     _time_limit_argument(compare)
-    compare.add_argument("--seed", type=int, default=0, help="seed for randomised searches")
+    _seed_argument(compare, "seed for randomised searches")
     _verbosity_arguments(compare)
     compare.set_defaults(run=run_compare)
     _add_plot_command(commands)
@@ -189,6 +231,21 @@ def _time_limit_argument(parser: argparse.ArgumentParser) -> None:
         metavar="S",
         help="seconds for the ordering search (default: the solver's own)",
     )
+
+
+def _seed_argument(parser: argparse.ArgumentParser, what: str) -> None:
+    parser.add_argument("--seed", type=_seed, default=0, metavar="N", help=f"{what} (default 0)")
+
+
+def _seed(text: str) -> int:
+    """A seed every solver accepts (see :mod:`mdpp_opt.seed`), else a usage error."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid int value: {text!r}") from None  # as type=int
+    if not 0 <= value < SEED_LIMIT:
+        raise argparse.ArgumentTypeError(f"must be between 0 and {SEED_LIMIT - 1}, got {text}")
+    return value
 
 
 def _positive_seconds(text: str) -> float:
@@ -243,7 +300,9 @@ def run_solve(args: argparse.Namespace) -> int:
             incumbent=incumbent,
             stop=Stop(requests=(request,)),
         )
-    _write_plan_outputs(args, instance, plan)
+    # Every output is rendered before any is written: a figure that fails, or Ctrl-C while it
+    # is drawn, must not leave the plan file behind.
+    _write_outputs(_plan_outputs(args, instance, plan))
     if args.json:
         from mdpp_opt.writers.plan_json import plan_to_json
 
@@ -256,22 +315,36 @@ def run_solve(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _write_plan_outputs(args: argparse.Namespace, instance: Instance, plan: object) -> None:
-    from mdpp_opt.writers.atomic import write_atomic
-
+def _plan_outputs(args: argparse.Namespace, instance: Instance, plan: Plan) -> list[Output]:
+    """The plan file and the figure that ``solve`` was asked for, rendered in memory."""
+    outputs: list[Output] = []
     if args.output:
         if args.output.lower().endswith(".geojson"):
             from mdpp_opt.writers.plan_geojson import plan_to_geojson
 
-            write_atomic(args.output, plan_to_geojson(plan, instance))
+            outputs.append((args.output, plan_to_geojson(plan, instance)))
         else:
             from mdpp_opt.writers.plan_json import plan_to_json
 
-            write_atomic(args.output, plan_to_json(plan))
-    if getattr(args, "plot", None):
-        from mdpp_opt.plotting import save_figure
+            outputs.append((args.output, plan_to_json(plan)))
+    if args.plot:
+        outputs.append((args.plot, _render_figure(instance, plan, args.plot)))
+    return outputs
 
-        save_figure(instance, plan, args.plot)
+
+def _render_figure(instance: Instance, plan: Plan | None, path: str) -> bytes:
+    """The picture for ``path`` (its extension gives the format) as bytes."""
+    from mdpp_opt.plotting import render_figure
+
+    _stage(f"drawing {path}...")
+    return render_figure(instance, plan, Path(path).suffix.lower()[1:])
+
+
+def _write_outputs(outputs: Sequence[Output]) -> None:
+    """Write every output atomically, all of them or none (:mod:`mdpp_opt.writers.outputs`)."""
+    from mdpp_opt.writers.outputs import write_all
+
+    write_all(outputs)
 
 
 @contextmanager
@@ -346,7 +419,6 @@ def run_matrix(args: argparse.Namespace) -> int:
 
     from mdpp_opt.geometry.distances import distance_matrix
     from mdpp_opt.readers import load_instance
-    from mdpp_opt.writers.atomic import write_atomic
 
     _check_output(args.output, MATRIX_FORMATS, "matrix file")
     if args.which is not None and not args.all_nodes:
@@ -365,9 +437,9 @@ def run_matrix(args: argparse.Namespace) -> int:
     if args.output.lower().endswith(".npy"):
         buffer = io.BytesIO()
         np.save(buffer, np.asarray(values))
-        write_atomic(args.output, buffer.getvalue())
+        _write_outputs([(args.output, buffer.getvalue())])
     else:
-        write_atomic(args.output, matrix_to_csv(labels, values))
+        _write_outputs([(args.output, matrix_to_csv(labels, values))])
     return EXIT_OK
 
 
@@ -488,7 +560,6 @@ def _add_plot_command(commands: argparse._SubParsersAction) -> None:
 
 
 def run_plot(args: argparse.Namespace) -> int:
-    from mdpp_opt.plotting import save_figure
     from mdpp_opt.readers import load_instance
 
     _check_output(args.output, FIGURE_FORMATS, "figure file")
@@ -498,8 +569,7 @@ def run_plot(args: argparse.Namespace) -> int:
         from mdpp_opt.readers.plan_json import load_plan
 
         plan = load_plan(args.plan, instance)
-    _stage(f"drawing {args.output}...")
-    save_figure(instance, plan, args.output)
+    _write_outputs([(args.output, _render_figure(instance, plan, args.output))])
     return EXIT_OK
 
 
@@ -507,8 +577,6 @@ INSTANCE_FORMATS = (".json", ".geojson")
 
 
 def _add_generate_command(commands: argparse._SubParsersAction) -> None:
-    from mdpp_opt.generate import KINDS
-
     generate = commands.add_parser(
         "generate",
         help="write a random valid instance",
@@ -524,12 +592,15 @@ def _add_generate_command(commands: argparse._SubParsersAction) -> None:
         "--obstacles", type=_count, required=True, metavar="N", help="obstacles (shelves)"
     )
     generate.add_argument("--tasks", type=_count, required=True, metavar="T", help="task points")
-    generate.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    _seed_argument(generate, "random seed")
     generate.add_argument(
         "--robot-radius", type=_radius, default=0.0, metavar="R", help="robot radius (default 0)"
     )
     generate.add_argument(
-        "--kind", choices=KINDS, default="convex", help="layout of the obstacles (default convex)"
+        "--kind",
+        choices=GENERATE_KINDS,
+        default="convex",
+        help="layout of the obstacles (default convex)",
     )
     generate.add_argument("--name", help="instance name (default: spelled from the arguments)")
     generate.add_argument(
@@ -561,7 +632,6 @@ def _radius(text: str) -> float:
 
 def run_generate(args: argparse.Namespace) -> int:
     from mdpp_opt.generate import generate_instance
-    from mdpp_opt.writers.atomic import write_atomic
 
     _check_output(args.output, INSTANCE_FORMATS, "instance file")
     _stage(f"generating {args.kind} instance ({args.obstacles} obstacles, {args.tasks} tasks)...")
@@ -576,11 +646,12 @@ def run_generate(args: argparse.Namespace) -> int:
     if args.output.lower().endswith(".geojson"):
         from mdpp_opt.writers.plan_geojson import instance_to_geojson
 
-        write_atomic(args.output, instance_to_geojson(instance))
+        text = instance_to_geojson(instance)
     else:
         from mdpp_opt.writers.instance_json import instance_to_json
 
-        write_atomic(args.output, instance_to_json(instance))
+        text = instance_to_json(instance)
+    _write_outputs([(args.output, text)])
     if not args.quiet:
         print(
             f"wrote {args.output}: {instance.name}, {len(instance.obstacles)} obstacles, "

@@ -16,6 +16,7 @@ from mdpp_opt.ordering.result import Incumbent
 from mdpp_opt.ordering.stop import Stop
 from mdpp_opt.plan import Plan, build_plan
 from mdpp_opt.progress import stage
+from mdpp_opt.seed import check_seed
 
 logger = logging.getLogger(__name__)
 
@@ -45,7 +46,7 @@ def solve(
         Seconds for the ordering search, counted from its start (after the geometry); ``None``
         leaves the solver's default.
     seed
-        Seed for randomised searches.
+        Seed for randomised searches: a whole number from 0 to ``2**31 - 1``.
     incumbent
         Receives every improving order while the search runs.
     stop
@@ -59,8 +60,9 @@ def solve(
     InstanceError
         For terminals outside free space or unreachable.
     SolverError
-        For an unknown solver, a bad time limit, or a size the solver refuses.
+        For an unknown solver, a bad time limit or seed, or a size the solver refuses.
     """
+    seed = check_seed(seed)  # before any work: a bad seed would fail deep inside a search
     if time_limit is not None and (
         isinstance(time_limit, bool)
         or not isinstance(time_limit, int | float)
