@@ -16,6 +16,11 @@ environment (its ``mdpp`` script is taken from beside it)::
 The table also lists the heavy modules (OR-Tools, numba, matplotlib, pandas) each command
 loads, from one more run of it in a probe that calls ``mdpp_opt.cli.main`` and then reads
 ``sys.modules``.
+
+A second table is the first run after installation, with an empty numba cache (a fresh
+``NUMBA_CACHE_DIR`` per run, ``--cold-runs`` runs): ``mdpp solve paper.json`` (3 tasks, which
+should never compile the route polish) and ``mdpp solve tasks-1000.json --time-limit 5`` (whose
+ordering must still end within its limit while the polish compiles).
 """
 
 from __future__ import annotations
@@ -93,10 +98,10 @@ def argv_of(command: str, where: Checkout) -> list[str]:
     return [arg.format(paper=where.paper) for arg in COMMANDS[command]]
 
 
-def timed(argv: list[str], cwd: str) -> float:
+def timed(argv: list[str], cwd: str, env: dict[str, str] | None = None) -> float:
     """Wall seconds of one run of ``argv`` as a new process (which must succeed)."""
     started = time.perf_counter()
-    done = subprocess.run(argv, cwd=cwd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    done = subprocess.run(argv, cwd=cwd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     seconds = time.perf_counter() - started
     if done.returncode != 0:
         raise SystemExit(f"{' '.join(argv)} failed ({done.returncode}): {done.stderr.decode()}")
@@ -172,6 +177,46 @@ def report(checkouts: list[Checkout], runs: int) -> str:
     return "\n".join(lines) + "\n"
 
 
+COLD_LIMIT = 5.0
+"""``--time-limit`` of the cold-cache solve of ``tasks-1000.json``."""
+
+
+def cold_cache(checkouts: list[Checkout], runs: int) -> str:
+    """The first solves after installation: wall seconds with an empty numba cache, and for
+    the 1,000-task solve the ordering seconds its plan reports against its time limit."""
+    rows: dict[str, dict[str, list[float]]] = {w.label: {} for w in checkouts}
+    for _ in range(runs):
+        for where in checkouts:
+            instances = Path(where.paper).parent
+            with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as cwd:
+                env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+                small = [*where.mdpp, "solve", where.paper, "-q"]
+                rows[where.label].setdefault("paper", []).append(timed(small, cwd, env))
+                big = [*where.mdpp, "solve", str(instances / "tasks-1000.json")]
+                big += ["--time-limit", f"{COLD_LIMIT:g}", "-o", "plan.json", "-q"]
+                rows[where.label].setdefault("big", []).append(timed(big, cwd, env))
+                plan = json.loads((Path(cwd) / "plan.json").read_text())
+                rows[where.label].setdefault("ordering", []).append(plan["timings"]["ordering"])
+                rows[where.label].setdefault("length", []).append(plan["length"])
+    width, column = 46, 24
+    lines = [
+        f"first runs after installation (empty numba cache), median of {runs}:",
+        "",
+        "".ljust(width) + "".join(w.label.rjust(column) for w in checkouts),
+    ]
+    for key, title, unit in (
+        ("paper", "mdpp solve paper.json: wall", "s"),
+        ("big", f"mdpp solve tasks-1000 --time-limit {COLD_LIMIT:g}: wall", "s"),
+        ("ordering", "  its ordering (the time limit's clock)", "s"),
+        ("length", "  its length", ""),
+    ):
+        cells = [
+            f"{statistics.median(rows[w.label][key]):9.3f} {unit}".rjust(column) for w in checkouts
+        ]
+        lines.append(title.ljust(width) + "".join(cells))
+    return "\n".join(lines) + "\n"
+
+
 def _load_average() -> str:
     """The 1-minute load average (other work on the machine slows every column alike)."""
     try:
@@ -189,9 +234,14 @@ def main() -> None:
         help="interpreter of a checkout's environment (repeatable; default: this one)",
     )
     parser.add_argument("--runs", type=int, default=15, help="timed runs per command")
+    parser.add_argument(
+        "--cold-runs", type=int, default=3, help="runs with an empty numba cache (0: none)"
+    )
     args = parser.parse_args()
     checkouts = [checkout(spec) for spec in (args.python or [f"this={sys.executable}"])]
     sys.stdout.write(report(checkouts, args.runs))
+    if args.cold_runs > 0:
+        sys.stdout.write("\n" + cold_cache(checkouts, args.cold_runs))
 
 
 if __name__ == "__main__":

@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn
 
 from mdpp_opt.errors import MdppError, SearchInterrupted
+from mdpp_opt.ordering.registry import SOLVER_NAMES
 from mdpp_opt.seed import SEED_LIMIT
 
 if TYPE_CHECKING:
@@ -37,11 +38,6 @@ EXIT_BAD_INPUT = 2
 EXIT_SOFTWARE = 70
 """An internal error, i.e. a bug (``EX_SOFTWARE`` in BSD's ``sysexits.h``)."""
 EXIT_INTERRUPTED = 130
-
-SOLVER_NAMES = ("auto", "enumerate", "cp-sat", "held-karp", "routing")
-"""The ``--solver`` choices: :data:`mdpp_opt.ordering.registry.SOLVER_NAMES`, spelled out
-because importing the registry imports :mod:`mdpp_opt.ordering` and with it numpy
-(tests/test_startup.py checks that the two agree)."""
 
 GENERATE_KINDS = ("convex", "nonconvex", "warehouse")
 """The ``generate --kind`` choices: :data:`mdpp_opt.generate.KINDS`, spelled out because

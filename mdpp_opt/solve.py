@@ -102,9 +102,7 @@ def solve(
         solver,
         "default" if time_limit is None else f"{time_limit:g} s",
     )
-    result = order_solver(
-        problem, Stop.within(time_limit) | stop, seed=seed, incumbent=incumbent
-    )
+    result = order_solver(problem, Stop.within(time_limit) | stop, seed=seed, incumbent=incumbent)
     _check_sequence(result.sequence, matrix.size, solver)
     ordering_done = time.perf_counter()
     timings["ordering"] = ordering_done - distances_done

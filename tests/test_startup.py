@@ -75,12 +75,10 @@ def test_help_and_the_package_load_neither_numpy_nor_shapely(tmp_path):
     assert not loaded & {"numpy", "shapely", "scipy", *HEAVY}
 
 
-def test_static_choices_agree_with_the_registry_and_the_generator():
+def test_static_choices_agree_with_the_generator():
     from mdpp_opt import cli
     from mdpp_opt.generate import KINDS
-    from mdpp_opt.ordering.registry import SOLVER_NAMES
 
-    assert cli.SOLVER_NAMES == SOLVER_NAMES
     assert cli.GENERATE_KINDS == KINDS
 
 

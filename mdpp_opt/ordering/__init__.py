@@ -5,14 +5,37 @@ start and end of each route, and what solvers derive from them, computed once), 
 (deadline, solution limit, stop requests), and an :class:`OrderResult`. Solvers are found by
 name through :mod:`mdpp_opt.ordering.registry` (the names the CLI offers as ``--solver``),
 which imports a solver's module only when it is first asked for; the solver functions live in
-their modules (``mdpp_opt.ordering.routing.routing``). Importing this package imports numpy
-and nothing of OR-Tools or numba.
+their modules (``mdpp_opt.ordering.routing.routing``).
+
+The names below are imported on first use (PEP 562), so that importing the registry, as the
+CLI's parser does, imports nothing but the registry: not numpy, OR-Tools or numba.
 """
 
-from mdpp_opt.ordering.problem import Problem
-from mdpp_opt.ordering.registry import EXACT_SOLVERS, SOLVER_NAMES, Solver, get_solver
-from mdpp_opt.ordering.result import FEASIBLE, OPTIMAL, Incumbent, OrderResult
-from mdpp_opt.ordering.stop import Stop, StopRequest
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from mdpp_opt.ordering.problem import Problem
+    from mdpp_opt.ordering.registry import EXACT_SOLVERS, SOLVER_NAMES, Solver, get_solver
+    from mdpp_opt.ordering.result import FEASIBLE, OPTIMAL, Incumbent, OrderResult
+    from mdpp_opt.ordering.stop import Stop, StopRequest
+
+_SOURCES: dict[str, str] = {
+    # One line per public name: the module that defines it.
+    "Problem": "mdpp_opt.ordering.problem",
+    "EXACT_SOLVERS": "mdpp_opt.ordering.registry",
+    "SOLVER_NAMES": "mdpp_opt.ordering.registry",
+    "Solver": "mdpp_opt.ordering.registry",
+    "get_solver": "mdpp_opt.ordering.registry",
+    "FEASIBLE": "mdpp_opt.ordering.result",
+    "OPTIMAL": "mdpp_opt.ordering.result",
+    "Incumbent": "mdpp_opt.ordering.result",
+    "OrderResult": "mdpp_opt.ordering.result",
+    "Stop": "mdpp_opt.ordering.stop",
+    "StopRequest": "mdpp_opt.ordering.stop",
+}
 
 __all__ = [
     "EXACT_SOLVERS",
@@ -27,3 +50,18 @@ __all__ = [
     "StopRequest",
     "get_solver",
 ]
+
+
+def __getattr__(name: str) -> object:
+    """Import the module that defines public ``name`` and bind the name here for next time."""
+    try:
+        source = _SOURCES[name]
+    except KeyError:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
+    value = getattr(importlib.import_module(source), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *__all__})
