@@ -260,6 +260,11 @@ def main(argv: list[str] | None = None) -> int:
         help="also run elkai on 5,000 tasks (one LKH-3 run takes many minutes)",
     )
     args = parser.parse_args(argv)
+    # Steady state: the polish compiled (or loaded from numba's cache) before any clock runs,
+    # as on every run after the first one after installation.
+    from mdpp_opt.ordering import polish_kernel
+
+    polish_kernel.ready()
     say(
         f"# mdpp-opt ordering benchmarks ({time.strftime('%Y-%m-%d %H:%M')}, "
         f"python {sys.version.split()[0]})"

@@ -4,25 +4,12 @@ was (library errors, Ctrl-C, broken pipe, SystemExit).
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import pytest
 
 import mdpp_opt.readers
 from mdpp_opt.cli import main
 from mdpp_opt.errors import InstanceError
-
-ROOT = Path(__file__).resolve().parents[1]
-PAPER = str(ROOT / "instances" / "paper.json")
-
-
-def one_error_line(capsys: pytest.CaptureFixture[str]) -> str:
-    err = capsys.readouterr().err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    assert lines[0].startswith("error: ") and "Traceback" not in err
-    return lines[0]
-
+from tests.cli_support import PAPER, one_error_line
 
 # --- internal errors: exit 70, one line, the traceback only with -v ---------------------------
 

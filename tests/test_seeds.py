@@ -4,8 +4,6 @@ refused up front, by the CLI as a usage error and by :func:`mdpp_opt.solve` as a
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -13,18 +11,7 @@ from mdpp_opt.cli import main
 from mdpp_opt.errors import SolverError
 from mdpp_opt.readers import load_instance
 from mdpp_opt.solve import solve
-
-ROOT = Path(__file__).resolve().parents[1]
-PAPER = str(ROOT / "instances" / "paper.json")
-
-
-def one_error_line(capsys: pytest.CaptureFixture[str]) -> str:
-    err = capsys.readouterr().err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    assert lines[0].startswith("error: ") and "Traceback" not in err
-    return lines[0]
-
+from tests.cli_support import PAPER, one_error_line
 
 COMMANDS = {
     "solve-routing": ["solve", PAPER, "--solver", "routing", "--time-limit", "1"],

@@ -13,8 +13,9 @@ CLI's parser does, imports nothing but the registry: not numpy, OR-Tools or numb
 
 from __future__ import annotations
 
-import importlib
 from typing import TYPE_CHECKING
+
+from mdpp_opt._lazy import lazy_attributes
 
 if TYPE_CHECKING:
     from mdpp_opt.ordering.problem import Problem
@@ -52,16 +53,4 @@ __all__ = [
 ]
 
 
-def __getattr__(name: str) -> object:
-    """Import the module that defines public ``name`` and bind the name here for next time."""
-    try:
-        source = _SOURCES[name]
-    except KeyError:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
-    value = getattr(importlib.import_module(source), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted({*globals(), *__all__})
+__getattr__, __dir__ = lazy_attributes(__name__, _SOURCES, __all__)
