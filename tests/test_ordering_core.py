@@ -173,3 +173,13 @@ def test_no_solver_module_imports_another_solver() -> None:
     assert "mdpp_opt.ordering.routing" not in loaded  # cp-sat's hint comes from its caller
     loaded = _modules_after("import mdpp_opt.ordering.routing")
     assert "mdpp_opt.ordering.cp_sat" not in loaded and "mdpp_opt.ordering.auto" not in loaded
+
+
+def test_problem_costs_are_c_ordered_as_the_compiled_polish_expects() -> None:
+    """numba compiles each array layout apart: a Fortran-ordered F would cost a second compile
+    inside the search's clock."""
+    cost = np.asfortranarray(random_cost(9))
+    problem = Problem.single(cost, 0, 8)
+    assert problem.cost.flags.c_contiguous and not problem.cost.flags.writeable
+    c_ordered = random_cost(9)
+    assert np.shares_memory(Problem.single(c_ordered, 0, 8).cost, c_ordered)  # a view, no copy

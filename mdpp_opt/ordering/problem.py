@@ -85,7 +85,8 @@ class Problem:
     ----------
     cost
         ``(k, k)`` costs, symmetric or not, finite and non-negative. Kept as a read-only view,
-        not copied (F of thousands of nodes is large); the caller must not change it.
+        not copied, when already C-ordered float64 (F of thousands of nodes is large); the
+        caller must not change it.
     starts, ends
         One start and one end node per route; a route whose start equals its end is a closed
         tour. Every node that is no route's start or end is a task, visited by exactly one
@@ -99,7 +100,8 @@ class Problem:
     """
 
     def __init__(self, cost: np.ndarray, starts: Sequence[int], ends: Sequence[int]) -> None:
-        matrix = np.asarray(cost, dtype=np.float64).view()
+        # C order, as the compiled polish was compiled for (another layout would compile anew).
+        matrix = np.ascontiguousarray(cost, dtype=np.float64).view()
         if matrix.ndim != 2 or matrix.shape[0] != matrix.shape[1]:
             raise SolverError(f"cost matrix must be square, got shape {matrix.shape}")
         k = matrix.shape[0]
