@@ -7,7 +7,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from mdpp_opt.errors import SolverError
-from mdpp_opt.ordering import EXACT_SOLVERS, OPTIMAL, SOLVER_NAMES, Problem, Stop, get_solver
+from mdpp_opt.ordering import EXACT_SOLVERS, OPTIMAL, SOLVER_NAMES, Problem, Stop
+from mdpp_opt.ordering.registry import prepared_solver
 
 SKIPPED = "skipped"
 
@@ -79,9 +80,14 @@ def compare(
     names = [name for name in SOLVER_NAMES if name != "auto"] if solvers is None else list(solvers)
     outcomes: list[tuple[str, float, object]] = []
     for name in names:
+        try:
+            solver = prepared_solver(name, problem.size)
+        except SolverError as exc:
+            outcomes.append((name, 0.0, exc))
+            continue
         began = time.perf_counter()
         try:
-            result = get_solver(name)(problem, Stop.within(time_limit), seed=seed)
+            result = solver(problem, Stop.within(time_limit), seed=seed)
         except SolverError as exc:
             outcomes.append((name, time.perf_counter() - began, exc))
             continue

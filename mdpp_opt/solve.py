@@ -10,8 +10,8 @@ from mdpp_opt.errors import SearchInterrupted, SolverError
 from mdpp_opt.geometry.distances import distance_matrix
 from mdpp_opt.instance import Instance
 from mdpp_opt.ordering.metric import metric_cost
-from mdpp_opt.ordering.problem import POLISH_MIN_NODES, Problem
-from mdpp_opt.ordering.registry import get_solver
+from mdpp_opt.ordering.problem import Problem
+from mdpp_opt.ordering.registry import prepared_solver
 from mdpp_opt.ordering.result import Incumbent
 from mdpp_opt.ordering.stop import Stop
 from mdpp_opt.plan import Plan, build_plan
@@ -69,7 +69,9 @@ def solve(
         or not 0 < time_limit < math.inf
     ):
         raise SolverError(f"time limit must be a positive number of seconds, got {time_limit!r}")
-    order_solver = get_solver(solver)
+    # Before the geometry: imports and the polish's compile are nobody's time limit, and the
+    # compile overlaps building F.
+    order_solver = prepared_solver(solver, len(instance.tasks) + 2)
     stop = stop or Stop()
     if len(instance.tasks) > MAX_TASKS:
         gib = 8 * (len(instance.tasks) + 2) ** 2 / 2**30
@@ -78,7 +80,6 @@ def solve(
             f" distance matrix alone would take {gib:.1f} GiB (and the solvers several times that)"
         )
     started = time.perf_counter()
-    _warm_up_polish(solver, len(instance.tasks))
     timings: dict[str, float] = {}
     stage(
         logger,
@@ -109,16 +110,6 @@ def solve(
     plan = build_plan(instance.name, solver, result, matrix, cost, timings)
     timings["total"] = time.perf_counter() - started
     return _with_timings(plan, timings)
-
-
-def _warm_up_polish(solver: str, tasks: int) -> None:
-    """Start compiling the route polish now when the search will use it, so that the compile
-    (about 15 s on the first run after installation, 0.3 s from numba's cache) overlaps the
-    geometry instead of waiting for the routing solver to ask for it."""
-    if solver in ("auto", "routing", "cp-sat") and tasks + 2 >= POLISH_MIN_NODES:
-        from mdpp_opt.ordering import polish_kernel
-
-        polish_kernel.warm_up()
 
 
 def _check_sequence(sequence: tuple[int, ...], k: int, solver: str) -> None:

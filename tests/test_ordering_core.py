@@ -183,3 +183,14 @@ def test_problem_costs_are_c_ordered_as_the_compiled_polish_expects() -> None:
     assert problem.cost.flags.c_contiguous and not problem.cost.flags.writeable
     c_ordered = random_cost(9)
     assert np.shares_memory(Problem.single(c_ordered, 0, 8).cost, c_ordered)  # a view, no copy
+
+
+def test_a_prepared_solver_imports_what_it_will_use_before_the_clock() -> None:
+    small = _modules_after(
+        "from mdpp_opt.ordering.registry import prepared_solver\nprepared_solver('auto', 12)"
+    )
+    assert "ortools" not in small and "numba" not in small
+    large = _modules_after(
+        "from mdpp_opt.ordering.registry import prepared_solver\nprepared_solver('auto', 60)"
+    )
+    assert {"mdpp_opt.ordering.routing", "mdpp_opt.ordering.cp_sat", "numba"} <= large

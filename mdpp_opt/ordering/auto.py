@@ -143,6 +143,11 @@ def _routing_then_proof(
     )
 
 
+def uses_routing(k: int) -> bool:
+    """Whether ``auto`` runs the routing solver (and CP-SAT) on ``k`` nodes with two ends."""
+    return k - 2 > HELD_KARP_MAX_TASKS
+
+
 def routing_share(k: int) -> float:
     """Part of the time limit ``auto`` gives routing before CP-SAT, for ``k`` nodes."""
     if k <= PROOF_LIKELY_NODES:

@@ -43,6 +43,32 @@ EXACT_SOLVERS: tuple[str, ...] = ("enumerate", "held-karp", "cp-sat")
 """Solvers whose ``"optimal"`` result is proven (they must agree with each other)."""
 
 
+def prepared_solver(name: str, size: int) -> Solver:
+    """The solver ``name``, ready to run on ``size`` nodes before its clock starts.
+
+    Everything the solver will import for a problem of that size is imported now (OR-Tools and
+    numba take about a second, which a search's time limit should not pay), and when it will
+    polish, the polish kernel starts compiling, or loading from numba's cache, in the
+    background (:func:`~mdpp_opt.ordering.polish_kernel.warm_up`). Small problems import
+    neither: ``auto`` orders up to 17 tasks by enumeration or Held-Karp.
+
+    Raises
+    ------
+    SolverError
+        If no solver has that name.
+    """
+    solver = get_solver(name)
+    from mdpp_opt.ordering.auto import uses_routing
+    from mdpp_opt.ordering.problem import POLISH_MIN_NODES
+
+    if name in ("routing", "cp-sat") or (name == "auto" and uses_routing(size)):
+        importlib.import_module("mdpp_opt.ordering.routing")
+        importlib.import_module("mdpp_opt.ordering.cp_sat")
+        if size >= POLISH_MIN_NODES:
+            importlib.import_module("mdpp_opt.ordering.polish_kernel").warm_up()
+    return solver
+
+
 def get_solver(name: str) -> Solver:
     """The solver registered as ``name``, its module imported now if it was not yet.
 
