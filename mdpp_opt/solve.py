@@ -11,7 +11,7 @@ from mdpp_opt.geometry.distances import distance_matrix
 from mdpp_opt.instance import Instance
 from mdpp_opt.ordering.metric import metric_cost
 from mdpp_opt.ordering.problem import Problem
-from mdpp_opt.ordering.registry import prepared_solver
+from mdpp_opt.ordering.registry import polishes, prepared_solver
 from mdpp_opt.ordering.result import Incumbent
 from mdpp_opt.ordering.stop import Stop
 from mdpp_opt.plan import Plan, build_plan
@@ -69,16 +69,17 @@ def solve(
         or not 0 < time_limit < math.inf
     ):
         raise SolverError(f"time limit must be a positive number of seconds, got {time_limit!r}")
-    # Before the geometry: imports and the polish's compile are nobody's time limit, and the
-    # compile overlaps building F.
-    order_solver = prepared_solver(solver, len(instance.tasks) + 2)
-    stop = stop or Stop()
     if len(instance.tasks) > MAX_TASKS:
         gib = 8 * (len(instance.tasks) + 2) ** 2 / 2**30
         raise SolverError(
             f"{len(instance.tasks):,} tasks is more than the {MAX_TASKS:,} mdpp-opt plans: the"
             f" distance matrix alone would take {gib:.1f} GiB (and the solvers several times that)"
         )
+    # Before the geometry: imports are nobody's time limit, and the polish's compile (or its
+    # load from numba's cache) overlaps building F.
+    size = len(instance.tasks) + 2
+    order_solver = prepared_solver(solver, size)
+    stop = stop or Stop()
     started = time.perf_counter()
     timings: dict[str, float] = {}
     stage(
@@ -94,6 +95,8 @@ def solve(
     if stop.requested:
         # Stopped before any order exists: there is no plan to return.
         raise SearchInterrupted("stopped before the search began; nothing written")
+    if polishes(solver, size):
+        _wait_for_polish()
     if incumbent is not None:
         incumbent.start_search()
     stage(
@@ -110,6 +113,24 @@ def solve(
     plan = build_plan(instance.name, solver, result, matrix, cost, timings)
     timings["total"] = time.perf_counter() - started
     return _with_timings(plan, timings)
+
+
+def _wait_for_polish() -> None:
+    """Wait, outside the search's clock, until the polish kernel is compiled or loaded.
+
+    On the first run after installation numba compiles it (about 15 s, once); with the wait
+    here the time limit is the search's own and the first plan is as good as every later
+    one. (Inside the search it would be waited for only until the deadline, and a short limit
+    would go without the polish.)
+    """
+    from mdpp_opt.ordering import polish_kernel
+
+    if not polish_kernel.ready(0):
+        stage(
+            logger,
+            "preparing the route polish (numba compiles it once after installation)...",
+        )
+        polish_kernel.ready()
 
 
 def _check_sequence(sequence: tuple[int, ...], k: int, solver: str) -> None:

@@ -112,3 +112,44 @@ def test_routing_never_waits_for_the_compile_past_its_deadline(
     result = routing(Problem.single(cost, 0, 79), Stop.within(limit), bound=False)
     assert sorted(result.sequence[1:-1]) == list(range(1, 79))
     assert waited and all(t is not None and 0 <= t <= limit for t in waited)
+
+
+def test_solve_waits_for_the_compile_before_the_search_clock_starts(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """On a cold cache ``solve`` waits for the kernel after the geometry and before the search,
+    so the time limit is the search's own and the first plan is polished like every other."""
+    import importlib
+
+    solve_module = importlib.import_module("mdpp_opt.solve")  # not the package's function
+    from mdpp_opt.readers.json_instance import instance_from_mapping
+
+    events: list[str] = []
+    compiled = [False]
+
+    def ready(timeout: float | None = None) -> bool:
+        events.append(f"ready({timeout})")
+        if timeout is None:
+            compiled[0] = True
+        return compiled[0]
+
+    real = solve_module.prepared_solver
+
+    def prepared(name: str, size: int) -> object:
+        solver = real(name, size)
+
+        def search(problem: Problem, stop: Stop, **options: object) -> object:
+            events.append("search")
+            return solver(problem, stop, **options)
+
+        return search
+
+    monkeypatch.setattr(kernel, "warm_up", lambda: events.append("warm_up"))
+    monkeypatch.setattr(kernel, "ready", ready)
+    monkeypatch.setattr(solve_module, "prepared_solver", prepared)
+    rng = np.random.default_rng(5)
+    tasks = rng.uniform(1, 99, (60, 2)).round(3).tolist()
+    instance = instance_from_mapping({"start": [0, 0], "end": [100, 100], "tasks": tasks})
+    plan = solve_module.solve(instance, solver="routing", time_limit=1)
+    assert sorted(plan.order) == list(range(60))
+    assert events[:4] == ["warm_up", "ready(0)", "ready(None)", "search"]

@@ -47,10 +47,11 @@ def prepared_solver(name: str, size: int) -> Solver:
     """The solver ``name``, ready to run on ``size`` nodes before its clock starts.
 
     Everything the solver will import for a problem of that size is imported now (OR-Tools and
-    numba take about a second, which a search's time limit should not pay), and when it will
-    polish, the polish kernel starts compiling, or loading from numba's cache, in the
-    background (:func:`~mdpp_opt.ordering.polish_kernel.warm_up`). Small problems import
-    neither: ``auto`` orders up to 17 tasks by enumeration or Held-Karp.
+    numba take about a second, which a search's time limit should not pay), and when it
+    :func:`polishes`, the polish kernel starts compiling, or loading from numba's cache, in the
+    background (:func:`~mdpp_opt.ordering.polish_kernel.warm_up`): the caller may wait for it
+    (:func:`~mdpp_opt.ordering.polish_kernel.ready`) before starting the clock. Small problems
+    import neither: ``auto`` orders up to 17 tasks by enumeration or Held-Karp.
 
     Raises
     ------
@@ -58,15 +59,26 @@ def prepared_solver(name: str, size: int) -> Solver:
         If no solver has that name.
     """
     solver = get_solver(name)
-    from mdpp_opt.ordering.auto import uses_routing
-    from mdpp_opt.ordering.problem import POLISH_MIN_NODES
-
-    if name in ("routing", "cp-sat") or (name == "auto" and uses_routing(size)):
+    if _uses_routing(name, size):
         importlib.import_module("mdpp_opt.ordering.routing")
         importlib.import_module("mdpp_opt.ordering.cp_sat")
-        if size >= POLISH_MIN_NODES:
-            importlib.import_module("mdpp_opt.ordering.polish_kernel").warm_up()
+    if polishes(name, size):
+        importlib.import_module("mdpp_opt.ordering.polish_kernel").warm_up()
     return solver
+
+
+def polishes(name: str, size: int) -> bool:
+    """Whether solver ``name`` polishes routes of ``size`` nodes (when the costs are
+    symmetric, as F always is): it then needs the compiled polish kernel."""
+    from mdpp_opt.ordering.problem import POLISH_MIN_NODES
+
+    return _uses_routing(name, size) and size >= POLISH_MIN_NODES
+
+
+def _uses_routing(name: str, size: int) -> bool:
+    from mdpp_opt.ordering.auto import uses_routing
+
+    return name in ("routing", "cp-sat") or (name == "auto" and uses_routing(size))
 
 
 def get_solver(name: str) -> Solver:
