@@ -188,12 +188,18 @@ def cold_cache(checkouts: list[Checkout], runs: int) -> str:
     for _ in range(runs):
         for where in checkouts:
             instances = Path(where.paper).parent
-            with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as cwd:
-                env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+            with (
+                tempfile.TemporaryDirectory() as cache,
+                tempfile.TemporaryDirectory() as other_cache,
+                tempfile.TemporaryDirectory() as cwd,
+            ):
+                # Each command on its own empty cache: the first must not warm it for the second.
                 small = [*where.mdpp, "solve", where.paper, "-q"]
+                env = {**os.environ, "NUMBA_CACHE_DIR": cache}
                 rows[where.label].setdefault("paper", []).append(timed(small, cwd, env))
                 big = [*where.mdpp, "solve", str(instances / "tasks-1000.json")]
                 big += ["--time-limit", f"{COLD_LIMIT:g}", "-o", "plan.json", "-q"]
+                env = {**os.environ, "NUMBA_CACHE_DIR": other_cache}
                 rows[where.label].setdefault("big", []).append(timed(big, cwd, env))
                 plan = json.loads((Path(cwd) / "plan.json").read_text())
                 rows[where.label].setdefault("ordering", []).append(plan["timings"]["ordering"])

@@ -97,6 +97,7 @@ def solve(
         raise SearchInterrupted("stopped before the search began; nothing written")
     if polishes(solver, size):
         _wait_for_polish()
+        distances_done = time.perf_counter()  # the ordering's time starts after the wait
     if incumbent is not None:
         incumbent.start_search()
     stage(
