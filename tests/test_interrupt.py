@@ -58,18 +58,18 @@ class Running:
                 pytest.fail(f"never saw {fragment!r}; stderr: {self.lines}")
             time.sleep(0.02)
 
-    def interrupt(self, timeout: float) -> tuple[int, float]:
-        """Send SIGINT; return the exit code and the seconds it took to exit."""
-        sent = time.monotonic()
+    def interrupt(self, timeout: float) -> int:
+        """Send SIGINT; return the exit code (fail if the process outlives ``timeout``, far
+        below the search's own time limit: then the interrupt was not honoured). How fast it
+        stops is measured in ``benchmarks/stop_latency.py``."""
         self.process.send_signal(signal.SIGINT)
         try:
             code = self.process.wait(timeout)
         except subprocess.TimeoutExpired:
             self.process.kill()
             pytest.fail(f"still running {timeout} s after Ctrl-C; stderr: {self.lines}")
-        latency = time.monotonic() - sent
         self._reader.join(5)
-        return code, latency
+        return code
 
     def messages(self) -> list[str]:
         """stderr lines that are not --verbose log records."""
@@ -103,9 +103,8 @@ def test_ctrl_c_during_the_search_writes_the_best_plan(workdir: Path, solver: st
     run = Running([*argv, "-vv", "--quiet"], workdir)
     run.wait_for(line, timeout=90)
     time.sleep(wait)  # let the search run for a while
-    code, latency = run.interrupt(timeout=15)
+    code = run.interrupt(timeout=15)  # the search's own limit is 60 s
     assert code == 130, run.lines
-    assert latency < 3.0, f"took {latency:.2f} s to stop"
     assert [m for m in run.messages() if m] == ["interrupted: wrote the best plan found so far"]
     assert not any("Traceback" in line for line in run.lines)
     plan = json.loads((workdir / "plan.json").read_text())
@@ -122,11 +121,10 @@ def test_ctrl_c_during_the_geometry_writes_nothing(workdir: Path) -> None:
     run = Running(["solve", "maze.json", "-o", "plan.json", "--verbose"], workdir)
     run.wait_for("building visibility graph", timeout=90)
     time.sleep(0.3)
-    code, latency = run.interrupt(timeout=15)
+    code = run.interrupt(timeout=15)
     # The geometry of 1,600 obstacles takes seconds: the interrupt lands inside it.
     assert not any("ordering" in line for line in run.lines), run.lines
     assert code == 130, run.lines
-    assert latency < 3.0, f"took {latency:.2f} s to stop"
     assert run.messages() == ["interrupted: nothing written"], run.lines
     assert sorted(os.listdir(workdir)) == ["maze.json"]
 
@@ -168,17 +166,17 @@ BUSY_SIZES = {"routing": 400, "held-karp": 23, "cp-sat": 120, "auto": 400}
 
 
 @pytest.mark.parametrize("name", sorted(set(SOLVER_NAMES) & set(BUSY_SIZES)))
-def test_every_solver_stops_promptly_and_returns_a_route(name: str) -> None:
+def test_every_solver_stops_on_request_and_returns_a_route(name: str) -> None:
+    """The stop request, not the 60 s limit, ends the search (how fast: benchmarks/
+    stop_latency.py)."""
     k = BUSY_SIZES[name]
     cost = euclidean(np.random.default_rng(k).uniform(0, 100, (k, 2)))
     incumbent, request = Incumbent(), StopRequest()
     incumbent.start_search()
-    started = time.monotonic()
     threading.Timer(0.5, request.set).start()
     stop = Stop.within(60) | Stop(requests=(request,))
     result = get_solver(name)(Problem.single(cost, 0, k - 1), stop, incumbent=incumbent)
-    elapsed = time.monotonic() - started
-    assert elapsed < 0.5 + 3.5, f"{name} took {elapsed:.2f} s to honour the stop"
+    assert stop.requested and not Stop(deadline=stop.deadline).expired()
     assert result.status == "feasible"
     assert result.sequence[0] == 0 and result.sequence[-1] == k - 1
     assert sorted(result.sequence[1:-1]) == list(range(1, k - 1))
@@ -226,7 +224,6 @@ def test_ctrl_c_without_an_incumbent_raises_keyboard_interrupt(name: str) -> Non
     cost = euclidean(np.random.default_rng(1).uniform(0, 100, (k, 2)))
     previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     timer = threading.Timer(1.5, os.kill, (os.getpid(), signal.SIGINT))
-    started = time.monotonic()
     try:
         timer.start()
         with pytest.raises(KeyboardInterrupt):
@@ -234,4 +231,3 @@ def test_ctrl_c_without_an_incumbent_raises_keyboard_interrupt(name: str) -> Non
     finally:
         timer.cancel()
         signal.signal(signal.SIGINT, previous)
-    assert time.monotonic() - started < 1.5 + 3.0
