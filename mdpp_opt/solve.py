@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import logging
-import math
 import time
 
 from mdpp_opt.errors import SearchInterrupted, SolverError
@@ -13,7 +12,7 @@ from mdpp_opt.ordering.metric import metric_cost
 from mdpp_opt.ordering.problem import Problem
 from mdpp_opt.ordering.registry import polishes, prepared_solver
 from mdpp_opt.ordering.result import Incumbent
-from mdpp_opt.ordering.stop import Stop
+from mdpp_opt.ordering.stop import Stop, check_time_limit
 from mdpp_opt.plan import Plan, build_plan
 from mdpp_opt.progress import stage
 from mdpp_opt.seed import check_seed
@@ -63,12 +62,7 @@ def solve(
         For an unknown solver, a bad time limit or seed, or a size the solver refuses.
     """
     seed = check_seed(seed)  # before any work: a bad seed would fail deep inside a search
-    if time_limit is not None and (
-        isinstance(time_limit, bool)
-        or not isinstance(time_limit, int | float)
-        or not 0 < time_limit < math.inf
-    ):
-        raise SolverError(f"time limit must be a positive number of seconds, got {time_limit!r}")
+    time_limit = check_time_limit(time_limit)  # before any work, as the seed
     if len(instance.tasks) > MAX_TASKS:
         gib = 8 * (len(instance.tasks) + 2) ** 2 / 2**30
         raise SolverError(

@@ -129,9 +129,6 @@ def _routing_then_proof(
     from mdpp_opt.ordering.cp_sat import cp_sat
     from mdpp_opt.ordering.routing import routing
 
-    trivial = problem.trivial()
-    if trivial is not None:
-        return replace(cp_sat(problem, stop, seed=seed, incumbent=incumbent), solver="cp-sat")
     routed = routing(problem, stop.share(share), seed=seed, incumbent=incumbent, bound=False)
     if stop.requested:
         return replace(routed, solver="routing")

@@ -17,6 +17,25 @@ from dataclasses import dataclass, replace
 from mdpp_opt.errors import SolverError
 
 
+def check_time_limit(seconds: object) -> float | None:
+    """``seconds`` as a float time limit (``None``: none), checked before any work.
+
+    Raises
+    ------
+    SolverError
+        If it is not a positive, finite number of seconds (``True`` is not a number here).
+    """
+    if seconds is None:
+        return None
+    if (
+        isinstance(seconds, bool)
+        or not isinstance(seconds, int | float)
+        or not 0 < seconds < math.inf
+    ):
+        raise SolverError(f"time limit must be a positive number of seconds, got {seconds!r}")
+    return float(seconds)
+
+
 class StopRequest:
     """A thread-safe flag: set once (Ctrl-C, another thread), read by running searches."""
 
@@ -63,11 +82,10 @@ class Stop:
             If ``seconds`` is not a positive number.
         """
         requests = () if request is None else (request,)
+        seconds = check_time_limit(seconds)
         if seconds is None:
             return cls(requests=requests)
-        if isinstance(seconds, bool) or not isinstance(seconds, int | float) or not seconds > 0:
-            raise SolverError(f"time limit must be a positive number of seconds, got {seconds!r}")
-        return cls(deadline=time.monotonic() + float(seconds), requests=requests)
+        return cls(deadline=time.monotonic() + seconds, requests=requests)
 
     def __or__(self, other: Stop) -> Stop:
         """The stop that comes as soon as ``self`` or ``other`` would."""
