@@ -3,6 +3,10 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from mdpp_opt.occupancy import OccupancyGrid
 
 Point = tuple[float, float]
 Ring = tuple[Point, ...]
@@ -44,6 +48,12 @@ class Instance:
     metric
         ``"euclidean"`` for maps; ``"EUC_2D"`` / ``"CEIL_2D"`` for TSPLIB files, whose lengths are
         rounded per edge the way the file's metric says.
+    grid
+        The occupancy grid the file's ``map`` names (its blocked cells are obstacles too), or
+        ``None``.
+    unknown_free
+        Whether the grid's unknown cells count as free (``"unknown": "free"``); by default they
+        are blocked, as is everything outside the image.
     """
 
     name: str
@@ -54,6 +64,8 @@ class Instance:
     boundary: Ring | None = None
     robot_radius: float = 0.0
     metric: str = "euclidean"
+    grid: OccupancyGrid | None = None
+    unknown_free: bool = False
     source: str | None = field(default=None, compare=False)
 
     @property
