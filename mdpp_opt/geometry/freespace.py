@@ -82,6 +82,8 @@ def map_extent(instance: Instance) -> float:
     if instance.boundary is not None:
         points.extend(instance.boundary)
     coords = np.asarray(points, dtype=float)
+    if instance.grid is not None:
+        coords = np.concatenate([coords, instance.grid.corners()])
     span = float(np.max(coords.max(axis=0) - coords.min(axis=0)))
     scale = max(span, 1e-4 * float(np.abs(coords).max()))
     # The robot's radius is a length of the map too: when every point coincides (one spot, no
@@ -110,6 +112,10 @@ def build_free_space(instance: Instance) -> FreeSpace:
         workspace = shapely.Polygon(instance.boundary)
         if radius > 0:
             workspace = workspace.difference(_thicken_ring(instance.boundary, radius))
+        if instance.grid is not None:
+            workspace = shapely.intersection(workspace, _grid_region(instance))
+    elif instance.grid is not None:
+        workspace = _grid_region(instance)
     else:
         workspace = _enclosing_box(instance, extent, radius)
     region = shapely.normalize(workspace.difference(blocked))
@@ -286,6 +292,23 @@ def _corner_fans(pts: np.ndarray, unit_normal: np.ndarray, radius: float) -> np.
         )
         fans.append(shapely.polygons(outline))
     return np.concatenate(fans) if fans else np.empty(0, dtype=object)
+
+
+def _grid_region(instance: Instance) -> BaseGeometry:
+    """The free space of the instance's occupancy grid, its terminals checked against the cells
+    (see :mod:`mdpp_opt.geometry.grid`)."""
+    from mdpp_opt.geometry.grid import grid_free_space
+
+    assert instance.grid is not None
+    labels = tuple(instance.terminal_label(i) for i in range(len(instance.terminals)))
+    extracted = grid_free_space(
+        instance.grid,
+        instance.robot_radius,
+        instance.unknown_free,
+        np.asarray(instance.terminals, dtype=float),
+        labels,
+    )
+    return extracted.region
 
 
 def _enclosing_box(instance: Instance, extent: float, radius: float) -> shapely.Polygon:
