@@ -43,7 +43,8 @@ GENERATE_KINDS = ("convex", "nonconvex", "warehouse")
 """The ``generate --kind`` choices: :data:`mdpp_opt.generate.KINDS`, spelled out because
 importing the generator imports numpy and shapely (tests/test_startup.py checks they agree)."""
 
-PLAN_FORMATS = (".json", ".geojson")
+PLAN_FORMATS = (".json", ".geojson", ".yaml", ".yml")
+"""``solve -o``: plan JSON, plan GeoJSON, Nav2 waypoints (:mod:`mdpp_opt.writers.nav2`)."""
 MATRIX_FORMATS = (".csv", ".npy")
 FIGURE_FORMATS = (".png", ".svg")
 
@@ -119,10 +120,23 @@ def build_parser() -> argparse.ArgumentParser:
         "solve",
         help="plan a route",
         description="Plan the shortest route through every task; print a summary.",
-        epilog="example: mdpp solve instances/warehouse.json -o plan.json --plot plan.png",
+        epilog=(
+            "examples:\n  mdpp solve instances/warehouse.json -o plan.json --plot plan.png\n"
+            "  mdpp solve instances/warehouse.json -o plan.json -o route.yaml -o plan.geojson"
+        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     _instance_argument(solve)
-    solve.add_argument("-o", "--output", metavar="PLAN", help="write the plan (.json or .geojson)")
+    solve.add_argument(
+        "-o",
+        "--output",
+        action="append",
+        metavar="FILE",
+        help=(
+            "write the plan; give it again for more files (all written or none): .json plan "
+            "JSON, .geojson plan GeoJSON, .yaml/.yml Nav2 waypoints (RViz Nav2 panel)"
+        ),
+    )
     solve.add_argument(
         "--solver",
         default="auto",
@@ -260,11 +274,16 @@ def _check_output(path: str | None, formats: tuple[str, ...], what: str) -> None
         return
     file = Path(path)
     if file.suffix.lower() not in formats:
-        raise UsageError(f"{what} {path!r} must end in {' or '.join(formats)}")
+        raise UsageError(f"{what} {path!r} must end in {_alternatives(formats)}")
     if not file.parent.is_dir() and str(file.parent) != "":
         raise UsageError(f"{what} {path!r}: directory {str(file.parent)!r} does not exist")
     if file.is_dir():
         raise UsageError(f"{what} {path!r} is a directory")
+
+
+def _alternatives(words: Sequence[str]) -> str:
+    """``.a or .b``; ``.a, .b, .c or .d``."""
+    return " or ".join(words) if len(words) <= 2 else f"{', '.join(words[:-1])} or {words[-1]}"
 
 
 def _same_file(a: str, b: str) -> bool:
@@ -280,12 +299,9 @@ def run_solve(args: argparse.Namespace) -> int:
     from mdpp_opt.readers import load_instance
     from mdpp_opt.solve import solve
 
-    _check_output(args.output, PLAN_FORMATS, "plan file")
-    _check_output(args.plot, FIGURE_FORMATS, "figure file")
-    if args.output and _same_file(args.output, args.instance):
-        # A .geojson instance and a .geojson plan: writing would destroy the input.
-        raise UsageError(f"plan file {args.output!r} is the instance file itself")
+    _check_solve_outputs(args)
     instance = load_instance(args.instance)
+    _refuse_map_files(args.output or [], instance)
     incumbent, request = Incumbent(), StopRequest()
     with _stop_on_interrupt(incumbent, request):
         plan = solve(
@@ -311,21 +327,71 @@ def run_solve(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _check_solve_outputs(args: argparse.Namespace) -> None:
+    """Refuse bad ``-o`` and ``--plot`` paths before any work, so a long search is never lost.
+
+    Each path must have a known extension and an existing folder, must not be the instance
+    file (a .geojson instance and a .geojson plan: writing would destroy the input), and no
+    file may be named twice (the second write would silently replace the first).
+    """
+    plans: list[str] = args.output or []
+    for path in plans:
+        _check_output(path, PLAN_FORMATS, "plan file")
+    _check_output(args.plot, FIGURE_FORMATS, "figure file")
+    for path in plans:
+        if _same_file(path, args.instance):
+            raise UsageError(f"plan file {path!r} is the instance file itself")
+    named = [*plans, *([args.plot] if args.plot else [])]
+    for i, path in enumerate(named):
+        for earlier in named[:i]:
+            if _same_file(path, earlier):
+                raise UsageError(f"output {path!r} is the same file as {earlier!r}")
+
+
+def _refuse_map_files(plans: Sequence[str], instance: Instance) -> None:
+    """A ``.yaml`` output must not overwrite the map YAML (or image) the instance reads.
+
+    Only known once the instance is loaded, still before the search. The map's name is taken
+    both as given and against the instance's folder (instance files name maps relative to
+    themselves), so whichever the reader kept, the map is protected.
+    """
+    grid = instance.grid
+    if grid is None:
+        return
+    folder = Path(instance.source).parent if instance.source else Path()
+    inputs = [grid.source, str(folder / grid.source), grid.image]
+    for path in plans:
+        if any(_same_file(path, used) for used in inputs):
+            raise UsageError(f"plan file {path!r} is the map file {grid.name!r} itself")
+
+
 def _plan_outputs(args: argparse.Namespace, instance: Instance, plan: Plan) -> list[Output]:
-    """The plan file and the figure that ``solve`` was asked for, rendered in memory."""
+    """The plan files and the figure that ``solve`` was asked for, rendered in memory."""
     outputs: list[Output] = []
-    if args.output:
-        if args.output.lower().endswith(".geojson"):
-            from mdpp_opt.writers.plan_geojson import plan_to_geojson
-
-            outputs.append((args.output, plan_to_geojson(plan, instance)))
-        else:
-            from mdpp_opt.writers.plan_json import plan_to_json
-
-            outputs.append((args.output, plan_to_json(plan)))
+    rendered: dict[str, str] = {}  # by extension: "-o a.json -o b.json" renders once
+    for path in args.output or []:
+        suffix = Path(path).suffix.lower()
+        if suffix not in rendered:
+            rendered[suffix] = _render_plan(plan, instance, suffix)
+        outputs.append((path, rendered[suffix]))
     if args.plot:
         outputs.append((args.plot, _render_figure(instance, plan, args.plot)))
     return outputs
+
+
+def _render_plan(plan: Plan, instance: Instance, suffix: str) -> str:
+    """The plan file's text for an extension in :data:`PLAN_FORMATS`."""
+    if suffix == ".geojson":
+        from mdpp_opt.writers.plan_geojson import plan_to_geojson
+
+        return plan_to_geojson(plan, instance)
+    if suffix in (".yaml", ".yml"):
+        from mdpp_opt.writers.nav2 import plan_to_nav2
+
+        return plan_to_nav2(plan, instance)
+    from mdpp_opt.writers.plan_json import plan_to_json
+
+    return plan_to_json(plan)
 
 
 def _render_figure(instance: Instance, plan: Plan | None, path: str) -> bytes:

@@ -1,0 +1,212 @@
+"""Nav2 waypoints (``solve -o route.yaml``): the file the RViz Nav2 panel loads and saves.
+
+The panel ("Load WPs" / "Save WPs" in ``nav2_rviz_plugins/src/nav2_panel.cpp``,
+``handleGoalLoader`` / ``handleGoalSaver``) reads a map ``waypoints`` of named entries, in file
+order, each with ``pose: [x, y, z]`` and ``orientation: [w, x, y, z]``, and stamps every pose
+with frame ``map``::
+
+    waypoints:
+      waypoint0: {pose: [1.5, -0.5, 0.0], orientation: [1.0, 0.0, 0.0, 0.0]}
+      waypoint1: {pose: [3.2, 0.75, 0.0], orientation: [0.7071068, 0.0, 0.0, 0.7071068]}
+
+The panel itself writes the same keys in block style; flow style is the same YAML to any reader
+and keeps one waypoint per line. The robot starts where it stands, so the start is not a
+waypoint: one waypoint per task in visiting order, then the end.
+
+Each orientation is the heading the route leaves the waypoint with, so the robot stops at a task
+already facing its next stretch; the end gets the heading it arrives with. Headings come from
+the plan's legs, never from looking the point up in the path: a route may pass a task's point
+earlier (on the way to another task) than the visit itself.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from mdpp_opt.instance import Instance, Point
+from mdpp_opt.plan import Leg, Plan, Stop
+
+
+@dataclass(frozen=True)
+class Waypoint:
+    """One Nav2 goal pose in the map frame.
+
+    Attributes
+    ----------
+    x, y
+        Position in metres.
+    yaw
+        Heading in radians, counter-clockwise from the x axis, in ``(-pi, pi]``.
+    """
+
+    x: float
+    y: float
+    yaw: float
+
+    @property
+    def quaternion(self) -> tuple[float, float, float, float]:
+        """``(w, x, y, z)`` of the rotation by ``yaw`` about the z axis (a unit quaternion)."""
+        half = 0.5 * self.yaw
+        # "+ 0.0" turns -0.0 into 0.0: the same rotation, without a sign that puzzles readers.
+        return (math.cos(half) + 0.0, 0.0, 0.0, math.sin(half) + 0.0)
+
+
+def plan_to_nav2(plan: Plan, instance: Instance) -> str:
+    """The plan as a Nav2 waypoint YAML file for the RViz Nav2 panel.
+
+    Parameters
+    ----------
+    plan
+        A single-robot plan of ``instance`` with its legs (as :func:`mdpp_opt.solve` returns).
+    instance
+        The instance planned: the poses are its task points and end, exactly.
+
+    Returns
+    -------
+    str
+        YAML text that ``yaml.safe_load`` (and the panel's yaml-cpp) reads back.
+
+    Raises
+    ------
+    ValueError
+        If the plan's legs do not run start -> tasks in ``plan.order`` -> end.
+    """
+    return waypoints_to_yaml(plan_waypoints(plan, instance), instance.name)
+
+
+def plan_waypoints(plan: Plan, instance: Instance) -> tuple[Waypoint, ...]:
+    """The waypoints of a single-robot plan: its tasks in visiting order, then the end.
+
+    A fleet plan would give one such sequence per route (its own order and legs), so the work
+    is done by :func:`route_waypoints`, which knows nothing of a whole plan.
+
+    Raises
+    ------
+    ValueError
+        If the plan's order or legs do not fit ``instance``.
+    """
+    if sorted(plan.order) != list(range(len(instance.tasks))):
+        raise ValueError(
+            f"plan order {list(plan.order)} does not visit the instance's "
+            f"{len(instance.tasks)} tasks once each"
+        )
+    points = [instance.tasks[i].xy for i in plan.order] + [instance.end]
+    return route_waypoints(plan.order, plan.legs, points)
+
+
+def route_waypoints(
+    order: Sequence[int], legs: Sequence[Leg], points: Sequence[Point]
+) -> tuple[Waypoint, ...]:
+    """Waypoints of one route: each stop after the start, with its leaving (end: arriving) yaw.
+
+    Parameters
+    ----------
+    order
+        Task indices in visiting order.
+    legs
+        ``len(order) + 1`` legs: start -> ``order[0]`` -> ... -> end; each leg's path starts at
+        its from-stop, so stop ``k`` (0-based, after the start) is where leg ``k + 1`` begins.
+    points
+        The position of each stop after the start (the tasks in ``order``, then the end).
+
+    Notes
+    -----
+    The heading leaving stop ``k`` is that of the first segment of non-zero length in legs
+    ``k + 1, k + 2, ...``: a leg of length zero (the next task at the same point) has no
+    direction of its own, so the robot should already face where it goes after it. A stop with
+    no movement after it (tasks at the end point) keeps the heading it arrived with, as the end
+    does; a route that never moves faces yaw 0.
+    """
+    _check_legs(order, legs)
+    if len(points) != len(legs):
+        raise ValueError(f"{len(points)} stop positions for {len(legs)} legs")
+    first = [_first_heading(leg.path) for leg in legs]
+    last = [_last_heading(leg.path) for leg in legs]
+    # leaving[k]: the first heading in legs k .. end (None when nothing after moves).
+    leaving: list[float | None] = [None] * (len(legs) + 1)
+    for k in range(len(legs) - 1, -1, -1):
+        leaving[k] = first[k] if first[k] is not None else leaving[k + 1]
+    waypoints = []
+    arrived: float | None = None  # the last heading up to the current stop
+    for k, (x, y) in enumerate(points):
+        if last[k] is not None:
+            arrived = last[k]
+        yaw = leaving[k + 1] if leaving[k + 1] is not None else arrived
+        waypoints.append(Waypoint(float(x), float(y), 0.0 if yaw is None else yaw))
+    return tuple(waypoints)
+
+
+def waypoints_to_yaml(waypoints: Sequence[Waypoint], name: str | None = None) -> str:
+    """The waypoint file: ``waypoints:`` then ``waypointN: {pose: [...], orientation: [...]}``.
+
+    Numbers are written with Python's shortest round-trip form, so reading the file back gives
+    the very same floats.
+    """
+    lines = []
+    if name is not None:
+        # json.dumps keeps a name with newlines or quotes on one comment line.
+        lines.append(
+            f"# mdpp-opt route for {json.dumps(name)}: tasks in visiting order, then the end "
+            "(frame map, orientation [w, x, y, z])"
+        )
+    lines.append("waypoints:")
+    for i, waypoint in enumerate(waypoints):
+        pose = _numbers((waypoint.x, waypoint.y, 0.0))
+        orientation = _numbers(waypoint.quaternion)
+        lines.append(f"  waypoint{i}: {{pose: {pose}, orientation: {orientation}}}")
+    return "\n".join(lines) + "\n"
+
+
+def _check_legs(order: Sequence[int], legs: Sequence[Leg]) -> None:
+    """Refuse legs that are not the chain start -> order... -> end (e.g. a plan read without)."""
+    stops: list[Stop] = ["start", *order, "end"]
+    chain = [(leg.origin, leg.target) for leg in legs]
+    expected = list(itertools.pairwise(stops))
+    if chain != expected:
+        raise ValueError(
+            "the plan's legs do not run start -> tasks in visiting order -> end "
+            f"({len(legs)} legs for {len(order)} tasks); Nav2 waypoints need the plan's legs"
+        )
+
+
+def _first_heading(path: Sequence[Point]) -> float | None:
+    """Yaw of the first segment of non-zero length, or ``None`` if the path never moves."""
+    for (x0, y0), (x1, y1) in itertools.pairwise(path):
+        if x1 != x0 or y1 != y0:
+            return math.atan2(y1 - y0, x1 - x0)
+    return None
+
+
+def _last_heading(path: Sequence[Point]) -> float | None:
+    """Yaw of the last segment of non-zero length (walked backwards), or ``None``."""
+    for (x1, y1), (x0, y0) in itertools.pairwise(reversed(path)):
+        if x1 != x0 or y1 != y0:
+            return math.atan2(y1 - y0, x1 - x0)
+    return None
+
+
+def _numbers(values: Sequence[float]) -> str:
+    return "[" + ", ".join(_number(v) for v in values) + "]"
+
+
+def _number(value: float) -> str:
+    """``repr`` of the float, made a YAML 1.1 float too.
+
+    PyYAML (YAML 1.1) reads ``1e-05`` as a string: its float pattern needs a dot. ``1.0e-05``
+    is the same number to every reader (yaml-cpp, YAML 1.2, Python's ``float``).
+    """
+    value = float(value) + 0.0
+    if not math.isfinite(value):
+        raise ValueError(f"cannot write {value!r} as a waypoint coordinate")
+    text = repr(value)
+    if "e" in text and "." not in text:
+        mantissa, exponent = text.split("e")
+        text = f"{mantissa}.0e{exponent}"
+    return text
+
+
+__all__ = ["Waypoint", "plan_to_nav2", "plan_waypoints", "route_waypoints", "waypoints_to_yaml"]
