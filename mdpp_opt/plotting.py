@@ -4,9 +4,10 @@ The only module that imports matplotlib. It draws on a bare :class:`~matplotlib.
 with an explicit Agg canvas rather than through ``pyplot``, so no GUI backend is ever chosen and
 no global figure state is kept between calls (the CLI and tests draw many figures in one process).
 
-What is drawn, back to front: the workspace boundary, the robot's configuration-space outline
-(obstacles inflated, boundary shrunk) when it has a radius, the obstacles, the path, the tasks,
-then start and end. Styles scale with the number of tasks so that a 1,000-task map stays
+What is drawn, back to front: the map image of an occupancy-grid instance (its grey levels,
+placed by origin, resolution and yaw), the workspace boundary, the robot's configuration-space
+outline (obstacles inflated, boundary shrunk) when it has a radius, the obstacles, the path, the
+tasks, then start and end. Styles scale with the number of tasks so that a 1,000-task map stays
 readable: markers shrink, the line thins, tasks are coloured by visiting order and only every
 n-th one is labelled.
 """
@@ -28,8 +29,10 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, PathPatch
 from matplotlib.path import Path as MplPath
+from matplotlib.transforms import Affine2D
 
 from mdpp_opt.instance import Instance
+from mdpp_opt.occupancy import OccupancyGrid
 from mdpp_opt.plan import Plan
 
 logger = logging.getLogger(__name__)
@@ -39,6 +42,12 @@ PATH_GID = "mdpp-path"
 
 MARGIN_GID = "mdpp-margin"
 """SVG id of the shaded robot-radius margin."""
+
+MAP_GID = "mdpp-map"
+"""SVG id of the occupancy-grid image drawn under a map instance."""
+
+FIGURE_DPI = 150
+"""Resolution of the figures drawn (and of the PNG files written); map images are sized for it."""
 
 FIGURE_FORMATS = (".png", ".svg")
 
@@ -51,6 +60,8 @@ _PATH = "#1d4ed8"
 _TASK = "#f59e0b"
 _START = "#16a34a"
 _END = "#dc2626"
+_MAP_ZORDER = 1.0
+"""Above the axes' grid lines (0.5), below everything drawn (the boundary is 4.5)."""
 
 
 @dataclass(frozen=True)
@@ -115,7 +126,7 @@ def plot_instance(instance: Instance, plan: Plan | None = None) -> Figure:
     # aspect ratio fills the rest without blank bands above and below.
     map_width = 7.0
     map_height = min(max(map_width * aspect, 3.0), 11.0)
-    fig = Figure(figsize=(map_width + 2.8, map_height + 0.9), layout="constrained")
+    fig = Figure(figsize=(map_width + 2.8, map_height + 0.9), dpi=FIGURE_DPI, layout="constrained")
     FigureCanvasAgg(fig)
     ax = fig.add_subplot()
     ax.set_aspect("equal")
@@ -130,6 +141,11 @@ def plot_instance(instance: Instance, plan: Plan | None = None) -> Figure:
     t = len(instance.tasks)
     style = _style(t, plan is not None)
     handles: list[object] = []
+
+    if instance.grid is not None:
+        handles.append(
+            Patch(facecolor="#9ca3af", edgecolor="#111827", label=f"map {instance.grid.name}")
+        )
 
     if instance.boundary is not None:
         ring = np.asarray([*instance.boundary, instance.boundary[0]], dtype=float)
@@ -169,6 +185,10 @@ def plot_instance(instance: Instance, plan: Plan | None = None) -> Figure:
     # "outside" legends are laid out by the constrained layout, so long labels are never cut.
     fig.legend(handles=handles, loc="outside right upper", fontsize=7, frameon=False)
     ax.set_title(_title(instance, plan), fontsize=10)
+    if instance.grid is not None:
+        # Last: the image's resolution is chosen from the laid-out axes (see _draw_map). It
+        # lies below everything by its zorder, not by the order of drawing.
+        _draw_map(ax, instance.grid)
     return fig
 
 
@@ -195,7 +215,7 @@ def render_figure(instance: Instance, plan: Plan | None, file_format: str) -> by
     metadata = {"Date": None} if file_format == "svg" else {"Software": "mdpp-opt"}
     # A fixed salt makes the SVG's generated ids, hence the whole file, reproducible.
     with matplotlib.rc_context({"svg.hashsalt": "mdpp-opt"}):
-        fig.savefig(buffer, format=file_format, dpi=150, metadata=metadata)
+        fig.savefig(buffer, format=file_format, dpi=FIGURE_DPI, metadata=metadata)
     return buffer.getvalue()
 
 
@@ -216,6 +236,10 @@ def save_figure(instance: Instance, plan: Plan | None, path: str | os.PathLike[s
 
 def _extent(instance: Instance, plan: Plan | None) -> tuple[float, float, float, float]:
     points = [*instance.terminals]
+    if instance.grid is not None:
+        # A reduced image reaches less than one drawn pixel (about a screen pixel) past these
+        # corners (see map_image); the 3 % padding of the limits holds that.
+        points.extend(map(tuple, instance.grid.corners()))
     if instance.boundary is not None:
         points.extend(instance.boundary)
     for ring in instance.obstacles:
@@ -226,6 +250,80 @@ def _extent(instance: Instance, plan: Plan | None) -> tuple[float, float, float,
     (x0, y0), (x1, y1) = coords.min(axis=0), coords.max(axis=0)
     r = instance.robot_radius
     return float(x0 - r), float(y0 - r), float(x1 + r), float(y1 + r)
+
+
+def map_image(grid: OccupancyGrid, block: int = 1) -> np.ndarray:
+    """The grey image to draw for ``grid``, bottom row first, reduced by ``block x block`` cells.
+
+    Each block takes its darkest cell (the block minimum of the grey level, i.e. the maximum of
+    the darkness), so a wall one cell thin still shows as a dark pixel instead of averaging
+    away or falling between samples. Blocks are counted from the map's lower-left corner (its
+    origin), so every whole block lies exactly on its cells; the last block of a row or column
+    may hold fewer cells and is drawn whole, so the image reaches less than one block past the
+    map's top and right edges.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(ceil(rows / block), ceil(cols / block))`` uint8 grey levels, row 0 at the bottom.
+    """
+    grey = np.asarray(grid.grey)[::-1]  # row 0 at the bottom, where the origin is
+    if block <= 1:
+        return grey
+    rows, cols = grey.shape
+    reduced = np.minimum.reduceat(grey, np.arange(0, rows, block), axis=0)
+    return np.minimum.reduceat(reduced, np.arange(0, cols, block), axis=1)
+
+
+def map_block(ax: object, grid: OccupancyGrid) -> int:
+    """Cells per drawn image pixel along each side, so that one covers at least a screen pixel.
+
+    Matplotlib resamples an ``interpolation="nearest"`` image to the pixels of the output (the
+    PNG, and the image embedded in an SVG alike) by picking, for each output pixel, the cell at
+    its centre. An image with more cells than the axes have pixels thus loses whole rows and
+    columns: thin walls vanish. Reducing it first to about the pixels the axes really show
+    (``ax`` laid out at the figure's dpi) keeps them: with ``block`` at least the cells per
+    screen pixel, every drawn pixel covers a screen pixel's centre, and :func:`map_image` keeps
+    each block's darkest cell. It also spares resampling millions of cells for every file.
+    """
+    figure = ax.figure  # type: ignore[attr-defined]
+    figure.draw_without_rendering()  # the constrained layout: the axes' final size in pixels
+    box = ax.get_window_extent()  # type: ignore[attr-defined]
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()  # type: ignore[attr-defined]
+    if box.width <= 0 or box.height <= 0:
+        return 1
+    # Equal aspect: both ratios agree up to rounding; the smaller is the safe one.
+    pixels_per_metre = min(box.width / abs(x1 - x0), box.height / abs(y1 - y0))
+    cells_per_pixel = 1.0 / (grid.resolution * pixels_per_metre)
+    return math.ceil(cells_per_pixel) if cells_per_pixel > 1 else 1
+
+
+def _draw_map(ax: object, grid: OccupancyGrid) -> None:
+    """The map's grey image under everything, placed by the grid's origin, resolution and yaw."""
+    block = map_block(ax, grid)
+    image = map_image(grid, block)
+    x0, y0, yaw = grid.origin
+    size = grid.resolution * block
+    limits = ax.get_xlim(), ax.get_ylim()  # type: ignore[attr-defined]
+    drawn = ax.imshow(  # type: ignore[attr-defined]
+        image,
+        cmap="gray",
+        vmin=0,
+        vmax=255,
+        origin="lower",
+        extent=(x0, x0 + image.shape[1] * size, y0, y0 + image.shape[0] * size),
+        interpolation="nearest",
+        zorder=_MAP_ZORDER,
+    )
+    if yaw:
+        # The extent is the map's own (unrotated) frame; turn it about the origin into the map
+        # frame, as map_server places the image.
+        rotation = Affine2D().rotate_around(x0, y0, yaw)
+        drawn.set_transform(rotation + ax.transData)  # type: ignore[attr-defined]
+    drawn.set_gid(MAP_GID)
+    # imshow widens the limits to its unrotated extent; the limits set hold everything drawn.
+    ax.set_xlim(*limits[0])  # type: ignore[attr-defined]
+    ax.set_ylim(*limits[1])  # type: ignore[attr-defined]
 
 
 def _draw_outline(ax: object, instance: Instance, region: object) -> None:
@@ -502,4 +600,14 @@ def _title(instance: Instance, plan: Plan | None) -> str:
     return f"{head}, length {plan.length:.6g} ({plan.solver}, {plan.status})"
 
 
-__all__ = ["FIGURE_FORMATS", "MARGIN_GID", "PATH_GID", "plot_instance", "save_figure"]
+__all__ = [
+    "FIGURE_DPI",
+    "FIGURE_FORMATS",
+    "MAP_GID",
+    "MARGIN_GID",
+    "PATH_GID",
+    "map_block",
+    "map_image",
+    "plot_instance",
+    "save_figure",
+]
