@@ -646,7 +646,7 @@ def run_generate(args: argparse.Namespace) -> int:
     else:
         from mdpp_opt.writers.instance_json import instance_to_json
 
-        text = instance_to_json(instance)
+        text = instance_to_json(instance, base=Path(args.output).parent)
     _write_outputs([(args.output, text)])
     if not args.quiet:
         print(

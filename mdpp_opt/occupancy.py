@@ -38,7 +38,8 @@ class OccupancyGrid:
     Attributes
     ----------
     source
-        The YAML file as the user named it (messages say ``map <basename>``).
+        The YAML file as the user named it, joined to the folder of the instance file that
+        names it (messages say ``map <basename>``).
     image
         The image file the YAML names, resolved against the YAML's folder.
     resolution

@@ -412,3 +412,260 @@ def test_random_geojson_raises_only_instance_errors(features: list[object]) -> N
         read_geojson_instance(text, "fuzz")
     except InstanceError as exc:
         assert "\n" not in str(exc)
+
+
+# --- ROS maps: the instance names a map, and the map is at fault --------------------------
+#
+# Each YAML in tests/data/bad/maps/ is one kind of bad map; the images beside them are what
+# those YAMLs name. Inputs that must be generated (16-bit PNGs, a PNG header that promises a
+# decompression bomb, a YAML holding a path of this run) are built in tmp_path. The instance
+# file is written in tmp_path for every case; its start and tasks are anywhere (nothing here
+# gets as far as checking terminals against the map).
+
+BAD_MAPS = BAD / "maps"
+BAD_MAP_IMAGES = {
+    "tiny.pgm",
+    "sixteen_bit.pgm",
+    "truncated.pgm",
+    "zero_size.pgm",
+    "not_an_image.pgm",
+}
+
+# YAML in tests/data/bad/maps -> fragment the one error line must contain
+MAP_CASES: dict[str, str] = {
+    # the YAML file
+    "empty.yaml": "map empty.yaml is empty",
+    "not_utf8.yaml": "map not_utf8.yaml is not UTF-8 text",
+    "only_comments.yaml": "map only_comments.yaml holds no YAML document",
+    "invalid_syntax.yaml": "map invalid_syntax.yaml: invalid YAML at line 3",
+    "top_level_list.yaml": "map top_level_list.yaml must be a YAML mapping",
+    "python_tag.yaml": "YAML tag '!!python/object/apply:os.getcwd' at line 1 column 8 is not",
+    # fields
+    "no_image.yaml": "map no_image.yaml has no 'image'",
+    "no_resolution.yaml": "map no_resolution.yaml has no 'resolution'",
+    "no_origin.yaml": "map no_origin.yaml has no 'origin'",
+    "no_free_thresh.yaml": "map no_free_thresh.yaml has no 'free_thresh'",
+    "resolution_zero.yaml": "map resolution_zero.yaml: resolution must be positive, got 0",
+    "resolution_negative.yaml": "resolution must be positive, got -0.05",
+    "resolution_not_a_number.yaml": "resolution must be a number, got 'fine'",
+    "origin_two_numbers.yaml": "origin must be [x, y, yaw], got [0.0, 0.0]",
+    "origin_nan.yaml": "origin y must be finite",
+    "occupied_thresh_above_one.yaml": "occupied_thresh must be between 0 and 1, got 1.5",
+    "free_thresh_negative.yaml": "free_thresh must be between 0 and 1, got -0.1",
+    "free_thresh_above_occupied.yaml": "free_thresh 0.7 must be below occupied_thresh 0.65",
+    "free_thresh_equals_occupied.yaml": "free_thresh 0.5 must be below occupied_thresh 0.5",
+    "negate_two.yaml": "negate must be 0 or 1",
+    "unknown_mode.yaml": "mode must be trinary, scale or raw, got 'ternary'",
+    # the image it names
+    "image_empty_name.yaml": "map image_empty_name.yaml: image is empty",
+    "image_file_missing.yaml": "map image_file_missing.yaml: no such image file 'nowhere.pgm'",
+    "image_is_a_directory.yaml": "image . is a directory",
+    "image_not_an_image.yaml": "image not_an_image.pgm is not a PNG or PGM image",
+    "image_zero_size_pgm.yaml": "image zero_size.pgm is not a PNG or PGM image",
+    "image_truncated_pgm.yaml": "image truncated.pgm cannot be decoded (image file is truncated",
+    "image_sixteen_bit_pgm.yaml": "sixteen_bit.pgm: 16-bit images are not supported",
+}
+
+
+def png_header_only(width: int, height: int, mode: str = "L") -> bytes:
+    """A valid 1 x 1 PNG whose IHDR is patched to claim ``width`` x ``height``."""
+    import io
+    import struct
+    import zlib
+
+    from PIL import Image
+
+    buffer = io.BytesIO()
+    Image.new(mode, (1, 1)).save(buffer, format="PNG")
+    data = bytearray(buffer.getvalue())
+    assert data[12:16] == b"IHDR"
+    data[16:24] = struct.pack(">II", width, height)
+    data[29:33] = struct.pack(">I", zlib.crc32(bytes(data[12:29])))
+    return bytes(data)
+
+
+def png_16_bit_rgb() -> bytes:
+    """A 1 x 1 RGB PNG with 16-bit samples (Pillow reads it as 8-bit RGB without a word)."""
+    import struct
+    import zlib
+
+    def chunk(kind: bytes, body: bytes) -> bytes:
+        return (
+            struct.pack(">I", len(body)) + kind + body + struct.pack(">I", zlib.crc32(kind + body))
+        )
+
+    header = struct.pack(">IIBBBBB", 1, 1, 16, 2, 0, 0, 0)
+    pixels = zlib.compress(b"\x00" + b"\x12\x34" * 3)
+    return (
+        b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IDAT", pixels) + chunk(b"IEND", b"")
+    )
+
+
+MAP_YAML = (
+    "image: {image}\nresolution: 0.05\norigin: [0.0, 0.0, 0.0]\nnegate: 0\n"
+    "occupied_thresh: 0.65\nfree_thresh: 0.196\n"
+)
+
+
+def _map_with_image(folder: Path, name: str, data: bytes) -> Path:
+    (folder / name).write_bytes(data)
+    path = folder / f"{Path(name).stem}.yaml"
+    path.write_text(MAP_YAML.format(image=name))
+    return path
+
+
+def _sixteen_bit_grey_png(folder: Path) -> Path:
+    import numpy as np
+    from PIL import Image
+
+    Image.fromarray(np.array([[0, 65535]], dtype=np.uint16)).save(folder / "grey16.png")
+    path = folder / "grey16.yaml"
+    path.write_text(MAP_YAML.format(image="grey16.png"))
+    return path
+
+
+def _jpeg(folder: Path) -> Path:
+    from PIL import Image
+
+    Image.new("L", (2, 2)).save(folder / "photo.jpg")
+    path = folder / "photo.yaml"
+    path.write_text(MAP_YAML.format(image="photo.jpg"))
+    return path
+
+
+# generated case -> (builder of the map YAML in a folder, fragment)
+GENERATED_MAP_CASES = {
+    "missing_yaml": (lambda d: d / "nowhere.yaml", "map nowhere.yaml: no such file"),
+    "yaml_is_a_directory": (
+        lambda d: (d / "folder.yaml").mkdir() or d / "folder.yaml",
+        "map folder.yaml is a directory, not a map YAML file",
+    ),
+    "sixteen_bit_grey_png": (_sixteen_bit_grey_png, "16-bit images are not supported"),
+    "sixteen_bit_rgb_png": (
+        lambda d: _map_with_image(d, "rgb16.png", png_16_bit_rgb()),
+        "image rgb16.png: 16-bit images are not supported",
+    ),
+    "decompression_bomb_png": (
+        lambda d: _map_with_image(d, "bomb.png", png_header_only(100_000, 100_000)),
+        "image bomb.png is too large",
+    ),
+    "above_max_map_cells_png": (
+        lambda d: _map_with_image(d, "big.png", png_header_only(8000, 6000)),
+        "image big.png is too large: 8000 x 6000 = 48,000,000 cells, at most 40,000,000",
+    ),
+    "jpeg_image": (_jpeg, "image photo.jpg is not a PNG or PGM image"),
+}
+
+
+def write_map_instance(folder: Path, map_value: object, **extra: object) -> Path:
+    path = folder / "instance.json"
+    document = {"map": map_value, "start": [1, 1], "tasks": [[2, 2]], **extra}
+    path.write_text(json.dumps(document))
+    return path
+
+
+def refused_by_validate_and_solve(
+    capsys: pytest.CaptureFixture[str], instance: Path, tmp_path: Path, expected: str
+) -> None:
+    out = tmp_path / "out"
+    out.mkdir(exist_ok=True)
+    run_cli(capsys, ["validate", str(instance)], out, expected)
+    plan = out / "plan.json"
+    run_cli(capsys, ["solve", str(instance), "-o", str(plan)], out, expected)
+    assert not plan.exists()
+
+
+def test_the_map_corpus_has_one_yaml_per_kind_and_every_file_is_used() -> None:
+    files = {p.name for p in BAD_MAPS.iterdir() if p.is_file()}
+    assert files == set(MAP_CASES) | BAD_MAP_IMAGES
+
+
+@pytest.mark.parametrize("name", sorted(MAP_CASES))
+def test_bad_map_is_refused(name: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    instance = write_map_instance(tmp_path, str(BAD_MAPS / name))
+    refused_by_validate_and_solve(capsys, instance, tmp_path, MAP_CASES[name])
+
+
+@pytest.mark.parametrize("name", sorted(GENERATED_MAP_CASES))
+def test_generated_bad_map_is_refused(
+    name: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    build, expected = GENERATED_MAP_CASES[name]
+    maps = tmp_path / "maps"
+    maps.mkdir()
+    build(maps)
+    map_path = next(iter(sorted(maps.glob("*.yaml"))), maps / "nowhere.yaml")
+    instance = write_map_instance(tmp_path, f"maps/{map_path.name}")  # relative to the instance
+    refused_by_validate_and_solve(capsys, instance, tmp_path, expected)
+
+
+def test_map_above_the_cell_limit_is_refused_before_decoding(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from mdpp_opt.readers import rosmap
+
+    monkeypatch.setattr(rosmap, "MAX_MAP_CELLS", 10)
+    # The header says 4 x 4 but there is no pixel data: a decode would fail differently.
+    path = _map_with_image(tmp_path, "four.png", png_header_only(4, 4))
+    instance = write_map_instance(tmp_path, str(path))
+    refused_by_validate_and_solve(capsys, instance, tmp_path, "4 x 4 = 16 cells, at most 10")
+
+
+def test_yaml_language_tags_are_never_executed(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    pwned = tmp_path / "pwned"
+    path = tmp_path / "evil.yaml"
+    path.write_text(
+        f'image: !!python/object/apply:os.system ["touch {pwned}"]\nresolution: 0.05\n'
+        "origin: [0, 0, 0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n"
+    )
+    instance = write_map_instance(tmp_path, "evil.yaml")
+    refused_by_validate_and_solve(
+        capsys, instance, tmp_path, "map evil.yaml: YAML tag '!!python/object/apply:os.system'"
+    )
+    assert not pwned.exists()
+
+
+@pytest.mark.parametrize(
+    ("fields", "expected"),
+    [
+        ({"map": 3}, "map must be the path of a map_server YAML file, got 3"),
+        ({"map": ["a.yaml"]}, "map must be the path of a map_server YAML file"),
+        ({"map": " "}, "map must not be empty"),
+        ({"unknown": "maybe"}, "unknown must be 'free' or 'blocked', got 'maybe'"),
+        ({"unknown": True}, "unknown must be 'free' or 'blocked', got True"),
+        ({"map": None, "unknown": "free"}, "there is no map"),
+    ],
+)
+def test_bad_map_fields_in_the_instance(
+    fields: dict[str, object], expected: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    document = {"map": str(BAD_MAPS / "no_image.yaml"), **fields}  # the map is never read
+    instance = write_map_instance(tmp_path, document.pop("map"), **document)
+    refused_by_validate_and_solve(capsys, instance, tmp_path, expected)
+
+
+def test_bad_map_named_by_a_geojson_instance(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    instance = tmp_path / "site.geojson"
+    start = {"type": "Feature", "geometry": {"type": "Point", "coordinates": [1, 1]}}
+    start["properties"] = {"role": "start"}
+    collection = {"type": "FeatureCollection", "properties": {"map": "maps/none.yaml"}}
+    instance.write_text(json.dumps({**collection, "features": [start]}))
+    refused_by_validate_and_solve(capsys, instance, tmp_path, "map none.yaml: no such file")
+
+
+def test_bad_map_in_a_real_process(tmp_path: Path) -> None:
+    instance = write_map_instance(tmp_path, str(BAD_MAPS / "python_tag.yaml"))
+    done = subprocess.run(
+        [sys.executable, "-m", "mdpp_opt", "validate", str(instance)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    lines = done.stderr.splitlines()
+    assert done.returncode == 2, done.stderr
+    assert len(lines) == 1 and lines[0].startswith("error: map python_tag.yaml: YAML tag"), lines
+    assert done.stdout == ""

@@ -1,16 +1,20 @@
-"""Checked conversion of raw decoded values (JSON, GeoJSON) into points and polygons."""
+"""Checked conversion of raw decoded values (JSON, GeoJSON) into points, polygons and maps."""
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import shapely
 from shapely.validation import explain_validity
 
 from mdpp_opt.errors import InstanceError
 from mdpp_opt.instance import Point, Ring
+
+if TYPE_CHECKING:
+    from mdpp_opt.occupancy import OccupancyGrid
 
 MAX_MAGNITUDE = 1e12
 """Largest coordinate (or radius) accepted. Squared distances of larger values lose all
@@ -87,3 +91,44 @@ def json_type(value: Any) -> str:
 def _short(value: Any) -> str:
     text = repr(value)
     return text if len(text) <= 40 else text[:37] + "..."
+
+
+UNKNOWN_CHOICES = {"blocked": False, "free": True}
+"""``unknown`` values of an instance: whether the map's unknown cells count as free."""
+
+
+def parse_map(value: Any, base: Path | None) -> OccupancyGrid:
+    """The occupancy grid an instance's ``map`` names, read relative to ``base``.
+
+    Parameters
+    ----------
+    value
+        The ``map`` value: a path to a map_server YAML file.
+    base
+        The instance file's folder (``None``: the current directory); absolute paths stay.
+    """
+    if not isinstance(value, str):
+        raise InstanceError(
+            f"map must be the path of a map_server YAML file, got {_short(value)}", "map"
+        )
+    if not value.strip():
+        raise InstanceError("map must not be empty", "map")
+    # Imported here: Pillow and PyYAML load only for instances that name a map.
+    from mdpp_opt.readers.rosmap import read_map
+
+    given = Path(value)
+    path = given if given.is_absolute() or base is None else base / given
+    return read_map(path, shown=value)
+
+
+def parse_unknown(value: Any, has_map: bool) -> bool:
+    """Whether ``"unknown": "free"`` (``"blocked"``, the default, gives ``False``)."""
+    if value is None:
+        return False
+    if not isinstance(value, str) or value not in UNKNOWN_CHOICES:
+        raise InstanceError(f"unknown must be 'free' or 'blocked', got {_short(value)}", "unknown")
+    if not has_map:
+        raise InstanceError(
+            "unknown says how a map's unknown cells count, but there is no map", "unknown"
+        )
+    return UNKNOWN_CHOICES[value]

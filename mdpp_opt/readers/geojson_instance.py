@@ -8,8 +8,11 @@ The map is a FeatureCollection whose features carry a ``role`` property:
   route returns to the start) or ``task`` (in feature order, optional ``id`` property).
 
 The collection's own ``properties`` member (a foreign member in RFC 7946 terms) may give the
-instance ``name`` and the ``robot_radius``. Features with role ``path`` are skipped, so a plan
-GeoJSON written by ``mdpp solve -o plan.geojson`` reads back as its instance.
+instance ``name``, the ``robot_radius``, a ``map`` (a ROS map_server YAML, relative to the
+GeoJSON file's folder) and ``unknown`` (``free`` or ``blocked``), as in instance JSON.
+Features with role ``path`` are skipped, so a plan GeoJSON written by
+``mdpp solve -o plan.geojson`` reads back as its instance (less its map: the plan writer does
+not record one).
 
 Coordinates are taken as plane coordinates (x, y), as the rest of mdpp-opt does; a third
 coordinate (altitude) is ignored.
@@ -18,12 +21,22 @@ coordinate (altitude) is ignored.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import Any
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from mdpp_opt.errors import InstanceError
 from mdpp_opt.instance import Instance, Point, Ring, Task
-from mdpp_opt.readers.fields import parse_number, parse_point, parse_ring
+from mdpp_opt.readers.fields import (
+    parse_map,
+    parse_number,
+    parse_point,
+    parse_ring,
+    parse_unknown,
+)
 from mdpp_opt.readers.json_instance import decode_json
+
+if TYPE_CHECKING:
+    from mdpp_opt.occupancy import OccupancyGrid
 
 POLYGON_ROLES = ("obstacle", "boundary")
 POINT_ROLES = ("start", "end", "task")
@@ -31,7 +44,7 @@ SKIPPED_ROLES = ("path",)
 """Roles the reader passes over: what ``mdpp`` itself adds to a plan GeoJSON."""
 
 
-def read_geojson_instance(text: str, default_name: str) -> Instance:
+def read_geojson_instance(text: str, default_name: str, *, base: Path | None = None) -> Instance:
     """Parse GeoJSON text into a checked instance.
 
     Parameters
@@ -40,6 +53,9 @@ def read_geojson_instance(text: str, default_name: str) -> Instance:
         A GeoJSON FeatureCollection.
     default_name
         The instance name when the collection's properties give none.
+    base
+        The GeoJSON file's folder, where a relative ``map`` path starts (``None``: the current
+        directory).
 
     Raises
     ------
@@ -47,10 +63,12 @@ def read_geojson_instance(text: str, default_name: str) -> Instance:
         Naming the offending feature (``feature 3: unknown role 'foo'``) or the missing part
         (``GeoJSON has no start point``).
     """
-    return instance_from_geojson(decode_json(text), default_name)
+    return instance_from_geojson(decode_json(text), default_name, base=base)
 
 
-def instance_from_geojson(data: Any, default_name: str = "instance") -> Instance:
+def instance_from_geojson(
+    data: Any, default_name: str = "instance", *, base: Path | None = None
+) -> Instance:
     """Build a checked instance from a decoded GeoJSON FeatureCollection (see module notes)."""
     if not isinstance(data, Mapping):
         raise InstanceError(f"GeoJSON must be an object, got {type(data).__name__}", "file")
@@ -115,6 +133,7 @@ def instance_from_geojson(data: Any, default_name: str = "instance") -> Instance
             raise InstanceError(f"{where}: unknown role {role!r} (use {known})", where)
     if start is None:
         raise InstanceError("GeoJSON has no start point (a Point with role 'start')", "start")
+    grid, unknown_free = _map_properties(data.get("properties"), base)
     return Instance(
         name=name,
         start=start,
@@ -123,7 +142,21 @@ def instance_from_geojson(data: Any, default_name: str = "instance") -> Instance
         obstacles=tuple(obstacles),
         boundary=boundary,
         robot_radius=radius,
+        grid=grid,
+        unknown_free=unknown_free,
     )
+
+
+def _map_properties(raw: Any, base: Path | None) -> tuple[OccupancyGrid | None, bool]:
+    """The collection's ``map`` and ``unknown`` (``raw`` was checked to be an object or null).
+
+    Read after the features: decoding the map image is the slow part.
+    """
+    if raw is None:
+        return None, False
+    has_map = raw.get("map") is not None
+    unknown_free = parse_unknown(raw.get("unknown"), has_map)
+    return (parse_map(raw["map"], base) if has_map else None), unknown_free
 
 
 def _collection_properties(raw: Any, default_name: str) -> tuple[str, float]:

@@ -4,16 +4,36 @@ from __future__ import annotations
 
 import json
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 from mdpp_opt.errors import InstanceError
 from mdpp_opt.instance import Instance, Task
-from mdpp_opt.readers.fields import json_type, parse_number, parse_point, parse_ring
+from mdpp_opt.readers.fields import (
+    json_type,
+    parse_map,
+    parse_number,
+    parse_point,
+    parse_ring,
+    parse_unknown,
+)
 
-KNOWN_KEYS = {"name", "boundary", "obstacles", "robot_radius", "start", "end", "tasks"}
+KNOWN_KEYS = {
+    "name",
+    "map",
+    "unknown",
+    "boundary",
+    "obstacles",
+    "robot_radius",
+    "start",
+    "end",
+    "tasks",
+}
 
 
-def instance_from_mapping(data: Any, default_name: str = "instance") -> Instance:
+def instance_from_mapping(
+    data: Any, default_name: str = "instance", *, base: Path | None = None
+) -> Instance:
     """Build a checked instance from decoded instance JSON.
 
     Parameters
@@ -22,6 +42,9 @@ def instance_from_mapping(data: Any, default_name: str = "instance") -> Instance
         The decoded document; must be an object with ``start`` and ``tasks``.
     default_name
         Used when the document has no ``name``.
+    base
+        The folder a relative ``map`` path starts from: the instance file's folder
+        (``None``: the current directory).
 
     Raises
     ------
@@ -53,6 +76,10 @@ def instance_from_mapping(data: Any, default_name: str = "instance") -> Instance
     radius = parse_number(data.get("robot_radius", 0.0), "robot_radius")
     if radius < 0:
         raise InstanceError(f"robot_radius must not be negative, got {radius:g}", "robot_radius")
+    # Last: reading the map decodes an image, so every cheaper mistake is reported first.
+    has_map = data.get("map") is not None
+    unknown_free = parse_unknown(data.get("unknown"), has_map)
+    grid = parse_map(data["map"], base) if has_map else None
     return Instance(
         name=name,
         start=start,
@@ -61,6 +88,8 @@ def instance_from_mapping(data: Any, default_name: str = "instance") -> Instance
         obstacles=obstacles,
         boundary=boundary,
         robot_radius=radius,
+        grid=grid,
+        unknown_free=unknown_free,
     )
 
 
@@ -84,10 +113,13 @@ def _parse_tasks(raw: Any) -> tuple[Task, ...]:
     return tuple(tasks)
 
 
-def read_json_instance(text: str, default_name: str) -> Instance:
-    """Parse instance JSON text; malformed JSON is an :class:`InstanceError` too."""
+def read_json_instance(text: str, default_name: str, *, base: Path | None = None) -> Instance:
+    """Parse instance JSON text; malformed JSON is an :class:`InstanceError` too.
+
+    ``base`` is the instance file's folder, where a relative ``map`` path starts.
+    """
     data = decode_json(text)
-    return instance_from_mapping(data, default_name)
+    return instance_from_mapping(data, default_name, base=base)
 
 
 def decode_json(text: str) -> Any:

@@ -3,14 +3,30 @@
 from __future__ import annotations
 
 import json
+import os
+from pathlib import Path
 from typing import Any
 
 from mdpp_opt.instance import Instance, Task
 
 
-def instance_to_dict(instance: Instance) -> dict[str, Any]:
-    """The instance as JSON-ready data that :func:`mdpp_opt.load_instance` reads back equal."""
+def instance_to_dict(instance: Instance, base: Path | None = None) -> dict[str, Any]:
+    """The instance as JSON-ready data that :func:`mdpp_opt.load_instance` reads back equal
+    (but for a ``map``: it is read again from its YAML, and grids compare by identity).
+
+    Parameters
+    ----------
+    instance
+        The instance to write.
+    base
+        The folder the file is written to: a ``map`` path is made relative to it, as the
+        reader takes it (``None``: the current directory).
+    """
     data: dict[str, Any] = {"name": instance.name}
+    if instance.grid is not None:
+        data["map"] = _map_path(instance.grid.source, base)
+        if instance.unknown_free:
+            data["unknown"] = "free"
     if instance.boundary is not None:
         data["boundary"] = [list(p) for p in instance.boundary]
     data["obstacles"] = [[list(p) for p in ring] for ring in instance.obstacles]
@@ -22,14 +38,31 @@ def instance_to_dict(instance: Instance) -> dict[str, Any]:
     return data
 
 
+def _map_path(source: str, base: Path | None) -> str:
+    """The map YAML's path relative to ``base`` (absolute when there is no relative path)."""
+    target = os.path.abspath(source)
+    try:
+        return Path(os.path.relpath(target, os.path.abspath(base or "."))).as_posix()
+    except ValueError:  # another drive on Windows
+        return Path(target).as_posix()
+
+
 def _task(task: Task) -> Any:
     return list(task.xy) if task.id is None else {"id": task.id, "xy": list(task.xy)}
 
 
-def instance_to_json(instance: Instance) -> str:
-    """Instance JSON text: one line per vertex list, so files stay readable and diffable."""
-    data = instance_to_dict(instance)
+def instance_to_json(instance: Instance, base: Path | None = None) -> str:
+    """Instance JSON text: one line per vertex list, so files stay readable and diffable.
+
+    ``base`` is the folder the file goes to (see :func:`instance_to_dict`).
+    """
+    data = instance_to_dict(instance, base)
     lines = ["{", f'  "name": {json.dumps(data["name"])},']
+    lines.extend(
+        f"  {json.dumps(key)}: {json.dumps(data[key])},"
+        for key in ("map", "unknown")
+        if key in data
+    )
     if "boundary" in data:
         lines.append(f'  "boundary": {json.dumps(data["boundary"])},')
     obstacles = data["obstacles"]

@@ -1,0 +1,2 @@
+image: tinyÿ.pgm
+resolution: 0.05
