@@ -1,4 +1,4 @@
-"""Command line: ``mdpp solve|compare|matrix|plot|validate|generate``.
+"""Command line: ``mdpp solve|compare|matrix|plot|validate|generate|map``.
 
 The only module that prints, reads arguments or chooses an exit code. Library errors
 (:class:`~mdpp_opt.errors.MdppError`) become one ``error: ...`` line on stderr and exit code 2;
@@ -47,6 +47,7 @@ PLAN_FORMATS = (".json", ".geojson", ".yaml", ".yml")
 """``solve -o``: plan JSON, plan GeoJSON, Nav2 waypoints (:mod:`mdpp_opt.writers.nav2`)."""
 MATRIX_FORMATS = (".csv", ".npy")
 FIGURE_FORMATS = (".png", ".svg")
+MAP_FORMATS = (".geojson", ".json")
 
 
 class UsageError(MdppError):
@@ -650,8 +651,16 @@ def _add_generate_command(commands: argparse._SubParsersAction) -> None:
         ),
         epilog="example: mdpp generate --obstacles 30 --tasks 200 --seed 1 -o random.json",
     )
+    generate.add_argument("--obstacles", type=_count, metavar="N", help="obstacles (shelves)")
     generate.add_argument(
-        "--obstacles", type=_count, required=True, metavar="N", help="obstacles (shelves)"
+        "--map",
+        metavar="MAP.yaml",
+        help="sample the tasks in the reachable free space of this ROS map_server map instead",
+    )
+    generate.add_argument(
+        "--unknown-free",
+        action="store_true",
+        help="with --map: count the map's unknown cells as free",
     )
     generate.add_argument("--tasks", type=_count, required=True, metavar="T", help="task points")
     _seed_argument(generate, "random seed")
@@ -670,6 +679,29 @@ def _add_generate_command(commands: argparse._SubParsersAction) -> None:
     )
     _verbosity_arguments(generate)
     generate.set_defaults(run=run_generate)
+
+    grid_map = commands.add_parser(
+        "map",
+        help="extract the obstacles of a ROS map_server map",
+        description=(
+            "Turn an occupancy grid (map_server YAML and its PGM or PNG image) into obstacle "
+            "polygons along the cell edges, simplified conservatively (the obstacles still "
+            "contain every blocked cell), and print the extraction's statistics. Occupied and "
+            "unknown cells and everything outside the image are blocked; with a robot radius "
+            "the obstacles are those of the robot's configuration space."
+        ),
+        epilog="example: mdpp map instances/maps/turtlebot3_world/map.yaml -o map.geojson",
+    )
+    grid_map.add_argument("map", metavar="MAP.yaml", help="map_server YAML file")
+    grid_map.add_argument(
+        "-o", "--output", metavar="FILE", help="write the obstacles (.geojson or .json)"
+    )
+    grid_map.add_argument(
+        "--robot-radius", type=_radius, default=0.0, metavar="R", help="robot radius (default 0)"
+    )
+    grid_map.add_argument("--unknown-free", action="store_true", help="count unknown cells as free")
+    _verbosity_arguments(grid_map)
+    grid_map.set_defaults(run=run_map)
 
 
 def _count(text: str) -> int:
@@ -693,18 +725,25 @@ def _radius(text: str) -> float:
 
 
 def run_generate(args: argparse.Namespace) -> int:
-    from mdpp_opt.generate import generate_instance
-
     _check_output(args.output, INSTANCE_FORMATS, "instance file")
-    _stage(f"generating {args.kind} instance ({args.obstacles} obstacles, {args.tasks} tasks)...")
-    instance = generate_instance(
-        args.obstacles,
-        args.tasks,
-        seed=args.seed,
-        robot_radius=args.robot_radius,
-        kind=args.kind,
-        name=args.name,
-    )
+    if args.map is not None:
+        instance = _generate_on_map(args)
+    elif args.obstacles is None:
+        raise UsageError("mdpp generate: give --obstacles N, or --map MAP.yaml")
+    else:
+        from mdpp_opt.generate import generate_instance
+
+        _stage(
+            f"generating {args.kind} instance ({args.obstacles} obstacles, {args.tasks} tasks)..."
+        )
+        instance = generate_instance(
+            args.obstacles,
+            args.tasks,
+            seed=args.seed,
+            robot_radius=args.robot_radius,
+            kind=args.kind,
+            name=args.name,
+        )
     if args.output.lower().endswith(".geojson"):
         from mdpp_opt.writers.plan_geojson import instance_to_geojson
 
@@ -715,11 +754,83 @@ def run_generate(args: argparse.Namespace) -> int:
         text = instance_to_json(instance, base=Path(args.output).parent)
     _write_outputs([(args.output, text)])
     if not args.quiet:
-        print(
-            f"wrote {args.output}: {instance.name}, {len(instance.obstacles)} obstacles, "
-            f"{len(instance.tasks)} tasks"
+        where = (
+            f"map {instance.grid.name}"
+            if instance.grid is not None
+            else f"{len(instance.obstacles)} obstacles"
         )
+        print(f"wrote {args.output}: {instance.name}, {where}, {len(instance.tasks)} tasks")
     return EXIT_OK
+
+
+def _generate_on_map(args: argparse.Namespace) -> Instance:
+    """``generate --map``: tasks in the map's reachable free space (the other layout options
+    do not apply)."""
+    from mdpp_opt.generate import generate_map_instance
+    from mdpp_opt.readers.rosmap import read_map
+
+    if args.obstacles is not None:
+        raise UsageError("mdpp generate: --map and --obstacles exclude each other")
+    grid = read_map(Path(args.map), shown=args.map)
+    _stage(f"sampling {args.tasks} tasks on map {grid.name}...")
+    try:
+        return generate_map_instance(
+            grid,
+            args.tasks,
+            seed=args.seed,
+            robot_radius=args.robot_radius,
+            unknown_free=args.unknown_free,
+            name=args.name,
+        )
+    except ValueError as exc:
+        from mdpp_opt.errors import InstanceError
+
+        raise InstanceError(str(exc), "map") from None
+
+
+def run_map(args: argparse.Namespace) -> int:
+    from mdpp_opt.geometry.grid import grid_free_space
+    from mdpp_opt.readers.rosmap import read_map
+
+    _check_output(args.output, MAP_FORMATS, "obstacle file")
+    grid = read_map(Path(args.map), shown=args.map)
+    if args.output and (_same_file(args.output, args.map) or _same_file(args.output, grid.image)):
+        raise UsageError(f"obstacle file {args.output!r} is the map itself")
+    _stage(f"extracting obstacles of map {grid.name} ({grid.cells:,} cells)...")
+    free = grid_free_space(grid, args.robot_radius, args.unknown_free)
+    if args.output:
+        from mdpp_opt.writers.map_obstacles import map_to_geojson, map_to_json
+
+        writer = map_to_geojson if args.output.lower().endswith(".geojson") else map_to_json
+        _write_outputs([(args.output, writer(grid, free, args.robot_radius))])
+    if not args.quiet:
+        print(format_map_summary(grid, free, args.robot_radius))
+    return EXIT_OK
+
+
+def format_map_summary(grid: object, free: object, robot_radius: float) -> str:
+    """What ``mdpp map`` prints: cells, outline and corners before and after simplification."""
+    from mdpp_opt.geometry.grid import GridFreeSpace
+    from mdpp_opt.occupancy import OccupancyGrid
+
+    assert isinstance(grid, OccupancyGrid) and isinstance(free, GridFreeSpace)
+    st = free.stats
+    rows, cols = grid.shape
+    parts = getattr(free.region, "geoms", [free.region])
+    fewer = st.vertices_before / max(st.vertices_after, 1)
+    return "\n".join(
+        [
+            f"map       {grid.name}  {cols} x {rows} cells of {grid.resolution:g} m "
+            f"({st.free:,} free, {st.occupied:,} occupied, {st.unknown:,} unknown)",
+            f"robot     radius {robot_radius:g} m: {st.blocked_for_robot:,} cells blocked for "
+            f"it, {st.components:,} free components",
+            f"outline   {len(parts):,} free polygons, {st.rings:,} rings",
+            f"vertices  {st.vertices_before:,} along the cell edges ({st.reflex_before:,} "
+            f"corners) -> {st.vertices_after:,} simplified ({st.reflex_after:,} corners), "
+            f"{fewer:.1f}x fewer",
+            f"time      {st.seconds:.3g} s",
+        ]
+    )
 
 
 if __name__ == "__main__":

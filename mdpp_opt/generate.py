@@ -30,6 +30,7 @@ import numpy as np
 import shapely
 
 from mdpp_opt.instance import Instance, Point, Ring, Task
+from mdpp_opt.occupancy import OccupancyGrid
 
 KINDS = ("convex", "nonconvex", "warehouse")
 
@@ -276,3 +277,55 @@ def _rounded(point: tuple[float, float]) -> Point:
 
 def _rounded_ring(points: list[tuple[float, float]]) -> Ring:
     return tuple(_rounded(p) for p in points)
+
+
+def generate_map_instance(
+    grid: OccupancyGrid,
+    tasks: int,
+    seed: int = 0,
+    robot_radius: float = 0.0,
+    unknown_free: bool = False,
+    name: str | None = None,
+) -> Instance:
+    """Tasks sampled in the free space of an occupancy grid that the robot can reach.
+
+    Start (the dock, also the end: a closed round) and tasks are drawn uniformly among the
+    cells of the largest connected free component for a robot of this radius (see
+    :func:`mdpp_opt.geometry.grid.reachable_cells`), each at a random point of its cell at
+    least a tenth of a cell from the cell's edges, so rounding to 1/1000 keeps it in its cell.
+
+    Raises
+    ------
+    ValueError
+        For a negative count or radius, or a map with no free cell left for the robot.
+    """
+    from mdpp_opt.geometry.grid import reachable_cells
+
+    if tasks < 0:
+        raise ValueError(f"tasks must not be negative, got {tasks}")
+    if not (math.isfinite(robot_radius) and robot_radius >= 0):
+        raise ValueError(f"robot radius must be finite and non-negative, got {robot_radius}")
+    cells = np.argwhere(reachable_cells(grid, robot_radius, unknown_free))
+    if len(cells) == 0:
+        raise ValueError(
+            f"map {grid.name} has no free cell a robot of radius {robot_radius:g} fits in"
+        )
+    rng = np.random.default_rng(seed)
+    picked = cells[rng.integers(0, len(cells), tasks + 1)]
+    offset = rng.uniform(0.1, 0.9, (tasks + 1, 2))
+    x, y = grid.to_map(picked[:, 0] + offset[:, 0], picked[:, 1] + offset[:, 1])
+    points = [_rounded((float(a), float(b))) for a, b in zip(x, y, strict=True)]
+    stem = grid.name.rsplit(".", 1)[0]
+    instance = Instance(
+        name=name or f"{stem}-{tasks}t-s{seed}",
+        start=points[0],
+        end=points[0],
+        tasks=tuple(Task(p) for p in points[1:]),
+        robot_radius=robot_radius,
+        grid=grid,
+        unknown_free=unknown_free,
+    )
+    from mdpp_opt.geometry.freespace import free_space_of
+
+    free_space_of(instance)  # the reader's own check, as for the polygon kinds
+    return instance

@@ -164,8 +164,9 @@ def grid_free_space(
     rings, ring_labels = trace_rings(keep, component)
     protected = None if points is None else np.column_stack([points[:, 1], -points[:, 0]])
     simplified = simplify_rings(rings, SIMPLIFY_DEPTH, protected)
-    exact = _polygons(grid, rings, ring_labels)
-    region = _polygons(grid, simplified, ring_labels)
+    shell = [_signed_area(ring) > 0 for ring in rings]
+    exact = _polygons(grid, rings, ring_labels, shell)
+    region = _polygons(grid, simplified, ring_labels, shell)
     repaired = False
     if not region.is_valid:
         # Chords of different rings (or of one ring across a narrow gap) met: the outline is
@@ -191,6 +192,23 @@ def grid_free_space(
         repaired=repaired,
     )
     return GridFreeSpace(region, exact, stats, blocked)
+
+
+def reachable_cells(
+    grid: OccupancyGrid, robot_radius: float = 0.0, unknown_free: bool = False
+) -> np.ndarray:
+    """``(rows, cols)`` mask of the cells of the largest free component for the robot: where
+    :func:`grid_free_space` lets a terminal be (e.g. for sampling tasks)."""
+    from scipy import ndimage
+
+    blocked = _inflate(_raw_blocked(grid.state, unknown_free), robot_radius / grid.resolution)
+    _separate_corner_contacts(blocked, None)
+    component, count = ndimage.label(~blocked)
+    if count == 0:
+        return np.zeros(grid.shape, bool)
+    sizes = np.bincount(component.ravel())
+    sizes[0] = 0
+    return (component == int(np.argmax(sizes)))[1:-1, 1:-1]
 
 
 # --- cells --------------------------------------------------------------------------------
@@ -486,17 +504,29 @@ def _reflex_count(ring: np.ndarray) -> int:
     return int(np.count_nonzero(turn < 0))
 
 
-def _polygons(grid: OccupancyGrid, rings: list[np.ndarray], labels: list[int]) -> BaseGeometry:
-    """Rings in planar lattice coordinates to map-frame polygons, one per component."""
+def _polygons(
+    grid: OccupancyGrid, rings: list[np.ndarray], labels: list[int], shell: list[bool]
+) -> BaseGeometry:
+    """Rings in planar lattice coordinates to map-frame polygons, one per component.
+
+    ``shell`` says which rings are exteriors (counter-clockwise before simplification, which may
+    have flattened a small one).
+    """
     by_label: dict[int, tuple[list[np.ndarray], list[np.ndarray]]] = {}
-    for ring, label in zip(rings, labels, strict=True):
+    for ring, label, outer in zip(rings, labels, shell, strict=True):
         # Planar (x, y) = (j, -i), padded: lattice (i, j) of the image is (-y - 1, x - 1).
         x, y = grid.to_map(-ring[:, 1] - 1.0, ring[:, 0] - 1.0)
         coords = np.column_stack([x, y])
         shells, holes = by_label.setdefault(label, ([], []))
-        (shells if _signed_area(ring) > 0 else holes).append(coords)
+        (shells if outer else holes).append(coords)
     polygons = []
     for shells, holes in by_label.values():
+        shells = [s for s in shells if len(s) >= 3]
+        if not shells:
+            # A component a few cells across whose outline the simplification cut down to a
+            # line: it had less free area than the error bound allows to keep (never a
+            # terminal's: chords never cut near terminals).
+            continue
         if len(shells) == 1:
             polygons.append(shapely.Polygon(shells[0], holes))
         else:  # cannot happen for one component; keep whatever the rings say
