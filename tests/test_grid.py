@@ -1,0 +1,260 @@
+"""Occupancy grid to free space: synthetic grids with known answers, and properties on random ones.
+
+Cells are 1 m unless a test says otherwise; grids are drawn as text, top row first
+(``.`` free, ``#`` occupied, ``?`` unknown), so row 0 is the top of the map, as in an image.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import shapely
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from mdpp_opt.errors import InstanceError, UnreachableError
+from mdpp_opt.geometry.distances import distance_matrix
+from mdpp_opt.geometry.freespace import build_free_space
+from mdpp_opt.geometry.grid import (
+    SIMPLIFY_DEPTH,
+    grid_free_space,
+    reachable_cells,
+    simplify_rings,
+    trace_rings,
+)
+from mdpp_opt.occupancy import FREE, OCCUPIED
+from mdpp_opt.solve import solve
+from tests.grid_support import (
+    blocked_squares,
+    cell_center,
+    clearance,
+    grid_from_rows,
+    grid_from_state,
+    map_instance,
+    overlap_area,
+)
+
+TOL = 1e-9
+
+
+def test_one_blocked_cell_route_goes_round_its_corners() -> None:
+    grid = grid_from_rows([".....", ".....", "..#..", ".....", "....."])
+    instance = map_instance(grid, (0.5, 2.5), (4.5, 2.5), [])
+    matrix = distance_matrix(instance)
+    # Around the cell (2..3) x (2..3): to its corner (2, 3), along its top edge, down again.
+    expected = 2 * math.hypot(1.5, 0.5) + 1
+    assert matrix.distances[0, -1] == pytest.approx(expected, rel=1e-12)
+
+
+def test_exact_outline_follows_cell_edges() -> None:
+    grid = grid_from_rows([".....", ".....", "..#..", ".....", "....."])
+    free = grid_free_space(grid)
+    # The image (0..5)^2 with the one cell (2..3) x (2..3) cut out, exactly.
+    expected = shapely.box(0, 0, 5, 5).difference(shapely.box(2, 2, 3, 3))
+    assert free.exact.symmetric_difference(expected).area == pytest.approx(0, abs=1e-12)
+    assert free.region.symmetric_difference(expected).area == pytest.approx(0, abs=1e-12)
+
+
+def test_wall_one_cell_thick_seals_the_other_side() -> None:
+    grid = grid_from_rows(["..#..", "..#..", "..#..", "..#.."])
+    instance = map_instance(grid, (0.5, 0.5), (0.5, 3.5), [(4.5, 1.5)])
+    with pytest.raises(UnreachableError, match=r"task 0 at \(4.5, 1.5\) cannot be reached"):
+        build_free_space(instance)
+
+
+def test_gap_in_a_wall_admits_a_point_robot_but_not_a_wide_one() -> None:
+    grid = grid_from_rows(["..#..", "..#..", ".....", "..#..", "..#.."])
+    point = map_instance(grid, (0.5, 4.5), (4.5, 4.5), [])
+    # Through the gap (2..3) x (2..3): down to its corner (2, 3), across, up again.
+    assert distance_matrix(point).distances[0, -1] == pytest.approx(
+        2 * math.hypot(1.5, 1.5) + 1, rel=1e-12
+    )
+    wide = map_instance(grid, (0.5, 4.5), (4.5, 4.5), [], robot_radius=0.3)
+    with pytest.raises(InstanceError):
+        build_free_space(wide)
+
+
+def test_cells_touching_at_a_corner_are_a_wall_even_for_a_point_robot() -> None:
+    # A diagonal staircase of cells touching only at corners splits the map in two: no robot,
+    # not even a point, may slip through a zero-width gap (documented in models/grid.md).
+    grid = grid_from_rows(["#....", ".#...", "..#..", "...#.", "....#"])
+    instance = map_instance(grid, (0.5, 0.5), (0.5, 0.5), [(4.5, 4.5)])
+    with pytest.raises(UnreachableError, match="task 0"):
+        build_free_space(instance)
+
+
+def test_corner_contact_keeps_the_terminal_cell_free() -> None:
+    # Blocked top-left and bottom-right of the middle 2 x 2: one of the two free cells there is
+    # blocked to separate them, never the one holding a terminal.
+    rows = ["....", ".#..", "..#.", "...."]
+    grid = grid_from_rows(rows)
+    for cell in ((1, 2), (2, 1)):
+        xy = cell_center(grid, *cell)
+        instance = map_instance(grid, (0.5, 0.5), (0.5, 0.5), [xy])
+        free = build_free_space(instance)
+        assert shapely.covers(free.tester, shapely.Point(xy))
+
+
+def test_terminal_errors_name_the_terminal_and_the_map() -> None:
+    grid = grid_from_rows(["....?", "..#.?", "....?"])
+    cases = {
+        (2.5, 1.5): "task 0 at (2.5, 1.5) lies in an occupied cell of map test.yaml",
+        (4.5, 1.5): "task 0 at (4.5, 1.5) lies in an unknown cell of map test.yaml",
+        (7.0, 1.0): "task 0 at (7, 1) lies outside map test.yaml",
+        (-0.5, 1.0): "task 0 at (-0.5, 1) lies outside map test.yaml",
+    }
+    for xy, message in cases.items():
+        with pytest.raises(InstanceError) as raised:
+            build_free_space(map_instance(grid, (0.5, 0.5), (0.5, 0.5), [xy]))
+        assert str(raised.value) == message
+        assert raised.value.element == "task 0"
+
+
+def test_terminal_too_close_to_a_wall_for_the_radius() -> None:
+    rows = ["........"] * 3 + ["...##..."] + ["........"] * 4
+    grid = grid_from_rows(rows, resolution=0.1)
+    # 0.05 m below the blocked cells' bottom edge (y = 0.4): closer than the radius 0.1.
+    instance = map_instance(grid, (0.15, 0.15), (0.15, 0.15), [(0.45, 0.35)], robot_radius=0.1)
+    with pytest.raises(InstanceError, match=r"task 0 at \(0.45, 0.35\) is 0.05 from an occupied"):
+        build_free_space(instance)
+
+
+def test_unknown_free_opens_unknown_cells() -> None:
+    grid = grid_from_rows(["..?..", "..?..", "..?.."])
+    blocked = map_instance(grid, (0.5, 0.5), (4.5, 0.5), [])
+    with pytest.raises(UnreachableError):
+        build_free_space(blocked)
+    opened = map_instance(grid, (0.5, 0.5), (4.5, 0.5), [], unknown_free=True)
+    assert distance_matrix(opened).distances[0, -1] == pytest.approx(4.0)
+
+
+def test_terminal_on_a_cell_edge_next_to_a_wall_is_allowed() -> None:
+    grid = grid_from_rows(["....", ".##.", "...."])
+    # (1.5, 2.0) lies on the top edge of the blocked cells.
+    instance = map_instance(grid, (0.5, 0.5), (0.5, 0.5), [(1.5, 2.0)])
+    assert distance_matrix(instance).distances[0, 1] > 0
+
+
+@pytest.mark.parametrize("yaw", [0.0, math.pi / 2, 0.7, -2.5])
+def test_yaw_rotates_the_map_about_its_origin(yaw: float) -> None:
+    rows = ["......", "..##..", "..#...", "......"]
+    flat = grid_from_rows(rows, resolution=0.5)
+    turned = grid_from_rows(rows, resolution=0.5, origin=(3.0, -1.0, yaw))
+    cells = [(0, 0), (3, 5), (2, 4), (0, 5)]
+    distances = []
+    for grid in (flat, turned):
+        points = [cell_center(grid, *c) for c in cells]
+        instance = map_instance(grid, points[0], points[-1], points[1:-1])
+        distances.append(distance_matrix(instance).distances)
+    np.testing.assert_allclose(distances[1], distances[0], rtol=1e-9)
+    # The rotated cell centre lies where the yaw says: origin + R(yaw) (local offset).
+    x, y = cell_center(turned, 3, 0)
+    c, s = math.cos(yaw), math.sin(yaw)
+    assert (x, y) == pytest.approx((3.0 + c * 0.25 - s * 0.25, -1.0 + s * 0.25 + c * 0.25))
+
+
+def test_only_the_start_component_is_kept() -> None:
+    grid = grid_from_rows(["...#...", "...#...", "...#...", "...#..."])
+    instance = map_instance(grid, (0.5, 3.5), (0.5, 3.5), [])
+    free = build_free_space(instance)
+    # The right-hand room is free but unreachable: it is not part of the region.
+    assert free.region.area == pytest.approx(12.0)
+    assert free.region.bounds == pytest.approx((0, 0, 3, 4))
+
+
+def test_staircase_wall_simplifies_to_few_vertices() -> None:
+    size = 40
+    state = np.zeros((size, size), dtype=np.uint8)
+    for i in range(size):
+        state[i, : size - i] = OCCUPIED  # a diagonal wall, one step per cell
+    grid = grid_from_state(state)
+    free = grid_free_space(grid)
+    assert free.stats.vertices_before >= 2 * size - 2
+    assert free.stats.vertices_after <= 6
+    squares = blocked_squares(grid)
+    assert overlap_area(free.region, squares) == pytest.approx(0, abs=1e-9)
+
+
+def test_simplification_never_cuts_off_a_protected_point() -> None:
+    # A one-cell notch in a straight wall: the chord across its mouth would cut it off.
+    keep = np.zeros((6, 9), bool)
+    keep[1:4, 1:8] = True
+    keep[4, 4] = True  # the notch
+    rings, _ = trace_rings(keep)
+    notch = np.array([[4.5, -4.5]])  # planar (j, -i) of the notch cell's centre
+    cut = simplify_rings(rings, SIMPLIFY_DEPTH)
+    kept = simplify_rings(rings, SIMPLIFY_DEPTH, notch)
+    assert not shapely.Polygon(cut[0]).covers(shapely.Point(notch[0]))
+    assert shapely.Polygon(kept[0]).covers(shapely.Point(notch[0]))
+
+
+def test_reachable_cells_is_the_largest_component() -> None:
+    grid = grid_from_rows(["..#....", "..#....", "..#...."])
+    mask = reachable_cells(grid)
+    assert mask.sum() == 12 and mask[:, 3:].all()
+
+
+# --- properties on random grids -----------------------------------------------------------
+
+
+@st.composite
+def random_grids(draw: st.DrawFn) -> tuple[np.ndarray, float, int]:
+    rows = draw(st.integers(4, 14))
+    cols = draw(st.integers(4, 14))
+    density = draw(st.sampled_from([0.1, 0.25, 0.4]))
+    seed = draw(st.integers(0, 2**31 - 1))
+    rng = np.random.default_rng(seed)
+    state = np.where(rng.random((rows, cols)) < density, OCCUPIED, FREE).astype(np.uint8)
+    radius = draw(st.sampled_from([0.0, 0.0, 0.3, 0.75, 1.6]))
+    return state, radius, seed
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(random_grids())
+def test_simplified_free_space_stays_clear_of_every_blocked_cell(
+    case: tuple[np.ndarray, float, int],
+) -> None:
+    state, radius, _ = case
+    grid = grid_from_state(state, resolution=1.0, origin=(-2.0, 1.0, 0.3))
+    free = grid_free_space(grid, radius)
+    if free.region.is_empty:
+        return
+    squares = blocked_squares(grid)
+    assert overlap_area(free.region, squares) < 1e-9
+    if radius > 0:
+        assert clearance(free.region, squares) >= radius - TOL
+    # Never more free space than the exact outline, and at most the error bound less of it.
+    assert free.region.difference(free.exact).area < 1e-9
+    assert free.stats.vertices_after <= free.stats.vertices_before
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(random_grids(), st.integers(1, 4))
+def test_every_plan_stays_clear_of_every_blocked_cell(
+    case: tuple[np.ndarray, float, int], tasks: int
+) -> None:
+    state, radius, seed = case
+    grid = grid_from_state(state, resolution=0.5, origin=(1.0, -3.0, -0.4))
+    cells = np.argwhere(reachable_cells(grid, radius))
+    if len(cells) == 0:
+        return
+    rng = np.random.default_rng(seed)
+    picked = cells[rng.integers(0, len(cells), tasks + 1)]
+    offset = rng.uniform(0.05, 0.95, (tasks + 1, 2))
+    x, y = grid.to_map(picked[:, 0] + offset[:, 0], picked[:, 1] + offset[:, 1])
+    points = [(float(a), float(b)) for a, b in zip(x, y, strict=True)]
+    instance = map_instance(grid, points[0], points[0], points[1:], robot_radius=radius)
+    plan = solve(instance, solver="held-karp")
+    path = np.asarray(plan.path, dtype=float)
+    squares = blocked_squares(grid)
+    if len(path) >= 2:
+        route = shapely.LineString(path)
+        assert clearance(route, squares) >= radius - TOL
+        # Touching a blocked cell is allowed; passing through its interior never.
+        assert not shapely.intersects(route, shapely.buffer(squares, -1e-9)).any()
+    # The plan never beats the straight lines between its own stops.
+    stops = np.asarray([instance.start, *(instance.tasks[i].xy for i in plan.order), instance.end])
+    straight = float(np.sum(np.hypot(*np.diff(stops, axis=0).T)))
+    assert plan.length >= straight - 1e-9
