@@ -442,9 +442,12 @@ def format_summary(instance: Instance, plan: object) -> str:
     from mdpp_opt.plan import Plan
 
     assert isinstance(plan, Plan)
+    where = f"{len(instance.obstacles)} obstacles"
+    if instance.grid is not None:
+        where = f"map {instance.grid.name}" + (f" and {where}" if instance.obstacles else "")
     lines = [
         f"instance  {plan.instance}  ({len(instance.tasks)} tasks, "
-        f"{len(instance.obstacles)} obstacles{', closed tour' if instance.closed else ''})",
+        f"{where}{', closed tour' if instance.closed else ''})",
         f"solver    {plan.solver}  status {plan.status}",
     ]
     length = f"length    {plan.length:.6g}"
