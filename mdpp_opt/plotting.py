@@ -333,7 +333,16 @@ def _draw_outline(ax: object, instance: Instance, region: object) -> None:
     that touch the wall are shaded too; without one it is the free region's holes (its exterior
     is then a far-away box, which is not drawn).
     """
-    if instance.boundary is not None:
+    alpha = 1.0
+    if instance.grid is not None:
+        # A map: shade the image minus free space, see-through so the map shows under it.
+        workspace = shapely.Polygon(instance.grid.corners())
+        if instance.boundary is not None:
+            workspace = workspace.intersection(shapely.Polygon(instance.boundary))
+        blocked = workspace.difference(region)
+        shapes = [g for g in getattr(blocked, "geoms", [blocked]) if isinstance(g, shapely.Polygon)]
+        alpha = 0.45
+    elif instance.boundary is not None:
         blocked = shapely.Polygon(instance.boundary).difference(region)
         shapes = [g for g in getattr(blocked, "geoms", [blocked]) if isinstance(g, shapely.Polygon)]
     else:
@@ -348,6 +357,7 @@ def _draw_outline(ax: object, instance: Instance, region: object) -> None:
             edgecolor=_INFLATED_EDGE,
             linestyle="--",
             linewidth=0.6,
+            alpha=alpha,
             zorder=3,
         )
         patch.set_gid(MARGIN_GID)
