@@ -171,3 +171,13 @@ def test_map_instance_terminal_in_a_wall_is_named(
     err = capsys.readouterr().err.strip()
     assert err.startswith("error: task 0 at (") and "occupied cell of map map.yaml" in err
     assert not (tmp_path / "plan.json").exists()
+
+
+def test_all_nodes_matrix_refuses_a_map_instance(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    grid_instance = str(INSTANCES / "turtlebot3-world.json")
+    out = tmp_path / "E.csv"
+    assert main(["matrix", grid_instance, "--all-nodes", "-o", str(out)]) == 2
+    assert "takes its obstacles from map map.yaml" in capsys.readouterr().err
+    assert not out.exists()

@@ -78,6 +78,14 @@ def all_node_matrix(instance: Instance, which: str = "F") -> tuple[tuple[str, ..
 
     if which not in ("E", "F"):
         raise ValueError(f"which must be 'E' or 'F', got {which!r}")
+    if instance.grid is not None:
+        raise InstanceError(
+            f"the all-nodes matrices are the paper's, over the vertices of polygon obstacles; "
+            f"{instance.name!r} takes its obstacles from map {instance.grid.name}, whose "
+            "vertices are not the file's (see them with mdpp map; use mdpp matrix without "
+            "--all-nodes for the terminal matrix F)",
+            "map",
+        )
     if instance.robot_radius > 0:
         raise InstanceError(
             f"the all-nodes matrices are the paper's, for a point robot; {instance.name!r} has "
