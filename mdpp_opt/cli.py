@@ -369,23 +369,25 @@ def _refuse_map_files(plans: Sequence[str], instance: Instance) -> None:
 def _plan_outputs(args: argparse.Namespace, instance: Instance, plan: Plan) -> list[Output]:
     """The plan files and the figure that ``solve`` was asked for, rendered in memory."""
     outputs: list[Output] = []
-    rendered: dict[str, str] = {}  # by extension: "-o a.json -o b.json" renders once
+    # By extension and folder: "-o a.json -o b.json" renders once (a GeoJSON plan of a map
+    # instance names the map relative to its own folder).
+    rendered: dict[tuple[str, Path], str] = {}
     for path in args.output or []:
-        suffix = Path(path).suffix.lower()
-        if suffix not in rendered:
-            rendered[suffix] = _render_plan(plan, instance, suffix)
-        outputs.append((path, rendered[suffix]))
+        suffix, folder = Path(path).suffix.lower(), Path(path).parent
+        if (suffix, folder) not in rendered:
+            rendered[suffix, folder] = _render_plan(plan, instance, suffix, folder)
+        outputs.append((path, rendered[suffix, folder]))
     if args.plot:
         outputs.append((args.plot, _render_figure(instance, plan, args.plot)))
     return outputs
 
 
-def _render_plan(plan: Plan, instance: Instance, suffix: str) -> str:
-    """The plan file's text for an extension in :data:`PLAN_FORMATS`."""
+def _render_plan(plan: Plan, instance: Instance, suffix: str, folder: Path) -> str:
+    """The plan file's text for an extension in :data:`PLAN_FORMATS`, to go in ``folder``."""
     if suffix == ".geojson":
         from mdpp_opt.writers.plan_geojson import plan_to_geojson
 
-        return plan_to_geojson(plan, instance)
+        return plan_to_geojson(plan, instance, base=folder)
     if suffix in (".yaml", ".yml"):
         from mdpp_opt.writers.nav2 import plan_to_nav2
 
@@ -750,7 +752,7 @@ def run_generate(args: argparse.Namespace) -> int:
     if args.output.lower().endswith(".geojson"):
         from mdpp_opt.writers.plan_geojson import instance_to_geojson
 
-        text = instance_to_geojson(instance)
+        text = instance_to_geojson(instance, base=Path(args.output).parent)
     else:
         from mdpp_opt.writers.instance_json import instance_to_json
 

@@ -181,3 +181,19 @@ def test_all_nodes_matrix_refuses_a_map_instance(
     assert main(["matrix", grid_instance, "--all-nodes", "-o", str(out)]) == 2
     assert "takes its obstacles from map map.yaml" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_plan_geojson_of_a_map_instance_reads_back_with_its_map(tmp_path: Path) -> None:
+    instance_file = INSTANCES / "turtlebot3-world.json"
+    out_dir = tmp_path / "deeper" / "plans"
+    out_dir.mkdir(parents=True)
+    plan_file = out_dir / "plan.geojson"
+    assert main(["solve", str(instance_file), "-o", str(plan_file), "-q"]) == 0
+    properties = json.loads(plan_file.read_text())["properties"]
+    assert not Path(properties["map"]).is_absolute()
+    again = load_instance(plan_file)
+    original = load_instance(instance_file)
+    assert again.grid is not None and again.grid.name == "map.yaml"
+    assert again.robot_radius == original.robot_radius
+    assert again.task_points == original.task_points
+    assert np.array_equal(again.grid.state, original.grid.state)

@@ -24,7 +24,7 @@ def instance_to_dict(instance: Instance, base: Path | None = None) -> dict[str, 
     """
     data: dict[str, Any] = {"name": instance.name}
     if instance.grid is not None:
-        data["map"] = _map_path(instance.grid.source, base)
+        data["map"] = map_path(instance.grid.source, base)
         if instance.unknown_free:
             data["unknown"] = "free"
     if instance.boundary is not None:
@@ -38,7 +38,7 @@ def instance_to_dict(instance: Instance, base: Path | None = None) -> dict[str, 
     return data
 
 
-def _map_path(source: str, base: Path | None) -> str:
+def map_path(source: str, base: Path | None) -> str:
     """The map YAML's path relative to ``base`` (absolute when there is no relative path)."""
     target = os.path.abspath(source)
     try:

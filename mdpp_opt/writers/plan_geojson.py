@@ -9,6 +9,7 @@ coordinates, written as they are: GeoJSON viewers show them as longitude/latitud
 from __future__ import annotations
 
 import json
+from pathlib import Path
 from typing import Any
 
 import shapely
@@ -17,13 +18,16 @@ from mdpp_opt.instance import Instance, Point, Ring
 from mdpp_opt.plan import Plan
 
 
-def instance_to_geojson(instance: Instance) -> str:
-    """The instance as a GeoJSON FeatureCollection that the GeoJSON reader reads back equal."""
-    return _dump(_collection(instance, map_features(instance) + terminal_features(instance)))
+def instance_to_geojson(instance: Instance, base: Path | None = None) -> str:
+    """The instance as a GeoJSON FeatureCollection that the GeoJSON reader reads back equal
+    (a map is named relative to ``base``, the folder the file goes to)."""
+    features = map_features(instance) + terminal_features(instance)
+    return _dump(_collection(instance, features, base))
 
 
-def plan_to_geojson(plan: Plan, instance: Instance) -> str:
-    """The plan as a GeoJSON FeatureCollection.
+def plan_to_geojson(plan: Plan, instance: Instance, base: Path | None = None) -> str:
+    """The plan as a GeoJSON FeatureCollection (a map instance's map named relative to
+    ``base``, the folder the file goes to, so the plan reads back as its instance).
 
     Features: the boundary and obstacles (so the file shows the whole map), the path as a
     LineString with ``length``, ``solver``, ``status``, ``lower_bound`` and ``order``, and the
@@ -47,7 +51,7 @@ def plan_to_geojson(plan: Plan, instance: Instance) -> str:
         },
     )
     features = [*map_features(instance), path, *terminal_features(instance, plan.order)]
-    return _dump(_collection(instance, features))
+    return _dump(_collection(instance, features, base))
 
 
 def map_features(instance: Instance) -> list[dict[str, Any]]:
@@ -89,10 +93,18 @@ def terminal_features(
     return features
 
 
-def _collection(instance: Instance, features: list[dict[str, Any]]) -> dict[str, Any]:
+def _collection(
+    instance: Instance, features: list[dict[str, Any]], base: Path | None = None
+) -> dict[str, Any]:
     properties: dict[str, Any] = {"name": instance.name}
     if instance.robot_radius:
         properties["robot_radius"] = instance.robot_radius
+    if instance.grid is not None:
+        from mdpp_opt.writers.instance_json import map_path
+
+        properties["map"] = map_path(instance.grid.source, base)
+        if instance.unknown_free:
+            properties["unknown"] = "free"
     # "properties" on the collection is a foreign member (RFC 7946 section 6.1): viewers ignore
     # it, the reader takes the instance name and robot radius from it.
     return {"type": "FeatureCollection", "properties": properties, "features": features}
