@@ -669,3 +669,51 @@ def test_bad_map_in_a_real_process(tmp_path: Path) -> None:
     assert done.returncode == 2, done.stderr
     assert len(lines) == 1 and lines[0].startswith("error: map python_tag.yaml: YAML tag"), lines
     assert done.stdout == ""
+
+
+# --- ROS maps: the map is fine, a terminal is not ------------------------------------------
+#
+# tests/data/maps/rooms.yaml: 12 x 9 cells of 0.5 m, origin (-1, 2); two rooms joined by a door,
+# a sealed pocket at the lower left, a band of unknown cells. The start (0.25, 5.25) is free.
+
+ROOMS = Path(__file__).parent / "data" / "maps" / "rooms.yaml"
+
+TERMINAL_MAP_CASES: dict[str, tuple[list[float], float, str]] = {
+    "occupied": ([0.75, 6.25], 0.0, "task 0 at (0.75, 6.25) lies in an occupied cell of map "),
+    "unknown": ([2.25, 3.25], 0.0, "task 0 at (2.25, 3.25) lies in an unknown cell of map "),
+    "outside": ([10.0, 1.0], 0.0, "task 0 at (10, 1) lies outside map rooms.yaml"),
+    "pocket": ([0.25, 2.75], 0.0, "task 0 at (0.25, 2.75) cannot be reached from the start"),
+    "radius": ([-0.25, 5.75], 0.3, "task 0 at (-0.25, 5.75) is 0.25 from an occupied cell"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(TERMINAL_MAP_CASES))
+def test_bad_terminal_on_a_map_is_refused(
+    name: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    task, radius, expected = TERMINAL_MAP_CASES[name]
+    path = tmp_path / "instance.json"
+    document = {"map": str(ROOMS), "start": [0.25, 5.25], "tasks": [task], "robot_radius": radius}
+    path.write_text(json.dumps(document))
+    refused_by_validate_and_solve(capsys, path, tmp_path, expected)
+
+
+def test_good_terminals_on_the_rooms_map_are_planned(tmp_path: Path) -> None:
+    path = tmp_path / "instance.json"
+    tasks = [[-0.25, 4.25], [1.75, 5.75]]  # corners of the start's room
+    document = {"map": str(ROOMS), "start": [0.25, 5.25], "tasks": tasks, "robot_radius": 0.2}
+    path.write_text(json.dumps(document))
+    # Both tasks lie 0.25 from two walls, in cells that are not clear of them as a whole (cells
+    # of 0.5 m, radius 0.2): each point is, and gets its exact neighbourhood of free space. (The
+    # door, one cell wide, is closed to this robot: the grid's inflation is cautious by up to
+    # a cell, as the reachability of whole cells needs.)
+    plan_file = tmp_path / "plan.json"
+    assert main(["solve", str(path), "-o", str(plan_file), "-q"]) == 0
+    plan = json.loads(plan_file.read_text())
+    from mdpp_opt.readers.rosmap import read_map
+    from tests.grid_support import blocked_squares, clearance
+
+    squares = blocked_squares(read_map(ROOMS))
+    import shapely
+
+    assert clearance(shapely.LineString(plan["path"]), squares) >= 0.2 - 1e-9

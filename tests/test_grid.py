@@ -258,3 +258,34 @@ def test_every_plan_stays_clear_of_every_blocked_cell(
     stops = np.asarray([instance.start, *(instance.tasks[i].xy for i in plan.order), instance.end])
     straight = float(np.sum(np.hypot(*np.diff(stops, axis=0).T)))
     assert plan.length >= straight - 1e-9
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(random_grids(), st.integers(1, 3))
+def test_terminals_anywhere_clear_give_a_clear_plan_or_a_named_refusal(
+    case: tuple[np.ndarray, float, int], tasks: int
+) -> None:
+    # Terminals anywhere in free cells, many of them nearer a wall than a whole cell: either
+    # the plan keeps the radius from every blocked cell, or a terminal is refused by name.
+    state, radius, seed = case
+    grid = grid_from_state(state, resolution=1.0, origin=(0.0, 0.0, 0.2))
+    cells = np.argwhere(state == FREE)
+    if len(cells) == 0:
+        return
+    rng = np.random.default_rng(seed)
+    picked = cells[rng.integers(0, len(cells), tasks + 1)]
+    offset = rng.uniform(0.0, 1.0, (tasks + 1, 2))
+    x, y = grid.to_map(picked[:, 0] + offset[:, 0], picked[:, 1] + offset[:, 1])
+    points = [(float(a), float(b)) for a, b in zip(x, y, strict=True)]
+    instance = map_instance(grid, points[0], points[0], points[1:], robot_radius=radius)
+    squares = blocked_squares(grid)
+    try:
+        plan = solve(instance, solver="held-karp")
+    except InstanceError as refused:
+        assert refused.element in {"start", *(f"task {i}" for i in range(tasks))}
+        return
+    path = np.asarray(plan.path, dtype=float)
+    if len(path) >= 2:
+        assert clearance(shapely.LineString(path), squares) >= radius - TOL
+    for point in points:
+        assert clearance(shapely.Point(point), squares) >= radius - TOL

@@ -133,32 +133,44 @@ def grid_free_space(
     radius_cells = robot_radius / grid.resolution
     blocked = _inflate(raw_blocked, radius_cells)
     points = None if terminals is None else _lattice_points(grid, terminals)
+    patched: list[int] = []
     if points is not None:
         names = labels or tuple(f"terminal {i}" for i in range(len(points)))
-        _check_terminal_cells(grid, raw_blocked, blocked, points, names, robot_radius)
+        patched = _check_terminal_cells(grid, raw_blocked, blocked, points, names, robot_radius)
     _separate_corner_contacts(blocked, _terminal_cells(points, blocked.shape))
     from scipy import ndimage
 
     component, count = ndimage.label(~blocked)
+    patches: dict[int, BaseGeometry] = {}
     if points is not None:
-        cells = [_free_cell_of(p, blocked) for p in points]
-        if any(cell is None for cell in cells):
-            index = next(i for i, cell in enumerate(cells) if cell is None)
-            raise InstanceError(
-                f"{_where(grid, terminals[index], names[index])} lies where two blocked cells of "
-                f"map {grid.name} touch at a corner: no free space around it",
-                names[index],
-            )
-        own = [int(component[cell]) for cell in cells]
-        for index, label in enumerate(own):
-            if label != own[0]:
+        assert terminals is not None
+        reach: list[set[int]] = []
+        for index, point in enumerate(points):
+            if index in patched:
+                patch = _terminal_patch(raw_blocked, point, radius_cells)
+                labels_under = _labels_under(patch, component) if patch is not None else set()
+                if patch is not None:
+                    patches[index] = patch
+            else:
+                cell = _free_cell_of(point, blocked)
+                labels_under = {int(component[cell])} if cell is not None else set()
+            if not labels_under:
+                raise InstanceError(
+                    f"{_where(grid, terminals[index], names[index])} has no way out on map "
+                    f"{grid.name}: the free space around it is too narrow for the robot "
+                    f"(radius {robot_radius:g}), or blocked cells touch at a corner there",
+                    names[index],
+                )
+            reach.append(labels_under)
+        for index, labels_under in enumerate(reach):
+            if not labels_under & reach[0]:
                 raise UnreachableError(
                     f"{_where(grid, terminals[index], names[index])} cannot be reached from the "
                     f"start: it lies in a part of map {grid.name} that walls, unknown space or "
                     "the robot's radius seal off",
                     names[index],
                 )
-        keep = component == own[0]
+        keep = np.isin(component, sorted(reach[0]))
     else:
         keep = component > 0
     rings, ring_labels = trace_rings(keep, component)
@@ -167,6 +179,12 @@ def grid_free_space(
     shell = [_signed_area(ring) > 0 for ring in rings]
     exact = _polygons(grid, rings, ring_labels, shell)
     region = _polygons(grid, simplified, ring_labels, shell)
+    if patches:
+        # Terminals clear of every blocked cell whose own cell is not (the grid's inflation is
+        # up to a cell too cautious): their exact free neighbourhood joins the region.
+        around = shapely.union_all([_to_map_frame(grid, p) for p in patches.values()])
+        exact = _polygonal(shapely.union(exact, around))
+        region = _polygonal(shapely.union(region, around))
     repaired = False
     if not region.is_valid:
         # Chords of different rings (or of one ring across a narrow gap) met: the outline is
@@ -309,9 +327,15 @@ def _check_terminal_cells(
     points: np.ndarray,
     names: tuple[str, ...],
     robot_radius: float,
-) -> None:
-    """Name the first terminal outside the image, in a blocked cell, or too near one."""
+) -> list[int]:
+    """Name the first terminal outside the image, in a blocked cell, or too near one.
+
+    Returns the terminals whose cells are all blocked for the robot although the point itself
+    keeps the radius from every blocked cell (the cell-level inflation is conservative by up to
+    a cell): they get an exact patch of free space (:func:`_terminal_patch`).
+    """
     rows, cols = grid.shape
+    patched = []
     for index, point in enumerate(points):
         cells = _candidate_cells(point, raw_blocked.shape)
         where = _where(grid, None, names[index], point)
@@ -324,11 +348,76 @@ def _check_terminal_cells(
             raise InstanceError(f"{where} lies in {what} cell of map {grid.name}", names[index])
         if all(blocked[cell] for cell in cells):
             gap, kind = _nearest_blocked(raw_blocked, grid, point, robot_radius)
+            if gap >= robot_radius * (1 - 1e-12):
+                patched.append(index)
+                continue
             raise InstanceError(
                 f"{where} is {gap:.3g} from {kind} of map {grid.name}, closer than the robot "
                 f"radius {robot_radius:g}",
                 names[index],
             )
+    return patched
+
+
+def _terminal_patch(
+    raw_blocked: np.ndarray, point: np.ndarray, radius_cells: float
+) -> BaseGeometry | None:
+    """The exact free space for the robot around a terminal, in planar lattice coordinates.
+
+    A window of cells around the point minus the blocked squares in it inflated by the radius
+    (circumscribed corner fans: :func:`mdpp_opt.geometry.freespace._inflate`, so every point
+    of the patch keeps the radius), the piece that holds the point; ``None`` if none does.
+    """
+    from mdpp_opt.geometry.freespace import _inflate as inflate_polygon
+
+    reach = math.ceil(radius_cells) + 2
+    r0, c0 = math.floor(point[0]), math.floor(point[1])
+    i0, i1 = max(r0 - reach, 0), min(r0 + reach + 1, raw_blocked.shape[0])
+    j0, j1 = max(c0 - reach, 0), min(c0 + reach + 1, raw_blocked.shape[1])
+    ii, jj = np.nonzero(raw_blocked[i0:i1, j0:j1])
+    ii, jj = ii + i0, jj + j0
+    squares = shapely.box(jj, -(ii + 1.0), jj + 1.0, -ii.astype(float))
+    merged = shapely.union_all(squares)
+    inflated = shapely.union_all(
+        [
+            inflate_polygon(part, radius_cells)
+            for part in getattr(merged, "geoms", [merged])
+            if isinstance(part, shapely.Polygon)
+        ]
+    )
+    # Half a cell inside the window's edge: beyond it the squares outside the window count.
+    margin = reach - 0.5
+    window = shapely.box(
+        point[1] - margin, -point[0] - margin, point[1] + margin, -point[0] + margin
+    )
+    free = shapely.difference(window, inflated)
+    at = shapely.Point(point[1], -point[0])
+    for piece in getattr(free, "geoms", [free]):
+        if isinstance(piece, shapely.Polygon) and piece.covers(at):
+            return piece
+    return None
+
+
+def _labels_under(patch: BaseGeometry, component: np.ndarray) -> set[int]:
+    """Components of the free cells the patch overlaps (planar lattice coordinates)."""
+    x0, y0, x1, y1 = patch.bounds
+    i0, i1 = max(math.floor(-y1), 0), min(math.ceil(-y0), component.shape[0])
+    j0, j1 = max(math.floor(x0), 0), min(math.ceil(x1), component.shape[1])
+    ii, jj = np.nonzero(component[i0:i1, j0:j1])
+    ii, jj = ii + i0, jj + j0
+    squares = shapely.box(jj, -(ii + 1.0), jj + 1.0, -ii.astype(float))
+    overlap = shapely.area(shapely.intersection(patch, squares)) > 1e-9
+    return {int(v) for v in component[ii[overlap], jj[overlap]]}
+
+
+def _to_map_frame(grid: OccupancyGrid, geometry: BaseGeometry) -> BaseGeometry:
+    """Planar padded lattice coordinates ``(j, -i)`` to the map frame."""
+
+    def move(coords: np.ndarray) -> np.ndarray:
+        x, y = grid.to_map(-coords[:, 1] - 1.0, coords[:, 0] - 1.0)
+        return np.column_stack([x, y])
+
+    return shapely.transform(geometry, move)
 
 
 def _nearest_blocked(
