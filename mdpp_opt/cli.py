@@ -444,9 +444,7 @@ def format_summary(instance: Instance, plan: object) -> str:
     from mdpp_opt.plan import Plan
 
     assert isinstance(plan, Plan)
-    where = f"{len(instance.obstacles)} obstacles"
-    if instance.grid is not None:
-        where = f"map {instance.grid.name}" + (f" and {where}" if instance.obstacles else "")
+    where = _where_planned(instance)
     lines = [
         f"instance  {plan.instance}  ({len(instance.tasks)} tasks, "
         f"{where}{', closed tour' if instance.closed else ''})",
@@ -467,6 +465,14 @@ def format_summary(instance: Instance, plan: object) -> str:
         )
     )
     return "\n".join(lines)
+
+
+def _where_planned(instance: Instance) -> str:
+    """``7 obstacles``, ``map depot.yaml`` or ``map depot.yaml and 2 obstacles``."""
+    where = f"{len(instance.obstacles)} obstacles"
+    if instance.grid is None:
+        return where
+    return f"map {instance.grid.name}" + (f" and {where}" if instance.obstacles else "")
 
 
 def _format_order(instance: Instance, order: Sequence[int], shown: int = 24) -> str:
@@ -535,8 +541,7 @@ def run_validate(args: argparse.Namespace) -> int:
     matrix = distance_matrix(instance)
     if not args.quiet:
         print(
-            f"ok: {instance.name}: {len(instance.tasks)} tasks, "
-            f"{len(instance.obstacles)} obstacles, "
+            f"ok: {instance.name}: {len(instance.tasks)} tasks, {_where_planned(instance)}, "
             f"every task reachable ({matrix.edges} visibility edges)"
         )
     return EXIT_OK
