@@ -10,13 +10,18 @@ can be part of a shortest path, so the others are never tested.
 Candidates pass three filters, cheapest first, all vectorised with numpy:
 
 1. *tangency* at each corner end (a few multiplications per pair);
-2. *occluders*: each node knows the few merged obstacles nearest to it, and for each the arc
-   of directions it covers and the distance of its farthest vertex. A segment whose direction
-   lies strictly inside such an arc and that reaches beyond the farthest vertex must cross the
-   obstacle's interior, so it is blocked without asking shapely. This rejects most of the
-   blocked candidates of a dense field;
+2. *occluders* (:class:`_Occluders`): each node knows a few polylines of free space's outline
+   near it, each with the arc of directions it covers and the distance of its farthest vertex.
+   A segment whose direction lies strictly inside such an arc and that reaches beyond the
+   farthest vertex must pass through an obstacle, so it is blocked without any geometry test.
+   The polylines are the convex hulls of the nearest holes (a merged obstacle is seen under the
+   arc of its hull) and *chains* of consecutive ring vertices among the node's nearest
+   vertices, on any ring: on a map from an occupancy grid the free region is one polygon whose
+   exterior ring carries most walls, and chains let those walls occlude too. This rejects most
+   of the blocked candidates of a dense field and of a map;
 3. the exact test for the rest (:class:`_Walls`): the ring edges of the free region grown by the
-   tolerance, binned in a uniform grid; a segment is blocked iff it meets one of them.
+   tolerance, binned in a uniform grid; a segment is blocked iff it meets one of them. Pieces
+   are tested from both ends inwards, so a blocked segment stops at its first wall.
 
 :mod:`mdpp_opt.geometry.reference` decides the same rule with ``shapely.covers`` instead, for
 every pair and without the filters; the tests compare the two, so this fast path is checked
@@ -29,6 +34,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+import shapely
 from scipy.spatial import cKDTree
 
 from mdpp_opt.geometry.freespace import FreeSpace
@@ -39,6 +45,9 @@ TANGENT_TOLERANCE = 1e-9
 BLOCK_PAIRS = 500_000
 """Node pairs generated and filtered at once (bounds the working memory)."""
 
+TANGENT_PAIRS = 50_000
+"""Node pairs whose tangency is tested in one dense step (small enough to stay in cache)."""
+
 OCCLUDERS_PER_NODE = 32
 """How many nearby merged obstacles each node uses to reject blocked candidates cheaply."""
 
@@ -48,8 +57,14 @@ NEAREST_VERTICES = 160
 WALL_CELLS_PER_EDGE = 2.0
 """Grid cells per free-space edge in the exact segment test (few edges per cell)."""
 
-OCCLUDER_BLOCK = 20_000
-"""(node, obstacle) pairs whose arcs are computed at once (bounds the working memory)."""
+CHAIN_VERTICES = 64
+"""Ring vertices looked up around each node to make its chain occluders."""
+
+CHAIN_LENGTH = 16
+"""Vertices of one chain occluder, at most (a long chain's farthest vertex is far)."""
+
+OCCLUDER_ROWS = 200_000
+"""(occluder, vertex) rows whose arcs are computed at once (bounds the working memory)."""
 
 ANGLE_MARGIN = 1e-8
 """Radians by which a direction must lie inside an occluder's arc to count as blocked by it."""
@@ -150,31 +165,40 @@ def _tangent_pairs(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Pairs ``(i, j)``, ``first <= i < last``, ``i < j``, tangent at every corner end.
 
-    The test at the row end runs on the dense ``rows x later nodes`` block (no index arrays),
-    the test at the column end only on the pairs that survived it. Coordinates are kept in
-    separate contiguous arrays: strided ``[..., 0]`` views cost more than the arithmetic.
+    The test at the row end runs on dense ``rows x later nodes`` blocks (no index arrays) of
+    about :data:`TANGENT_PAIRS` pairs, which stay in the processor's cache; the test at the
+    column end only on the pairs that survived it. Coordinates are kept in separate contiguous
+    arrays: strided ``[..., 0]`` views cost more than the arithmetic.
     """
-    x, y = nodes[:, 0], nodes[:, 1]
-    rows = np.arange(first, last)
-    cols = slice(first + 1, len(nodes))
-    dx = x[None, cols] - x[rows, None]
-    dy = y[None, cols] - y[rows, None]
-    ok = np.arange(first + 1, len(nodes))[None, :] > rows[:, None]
-    corner_rows = rows < n_corners
-    if corner_rows.any():
-        at = rows[corner_rows]
-        ok[corner_rows] &= ~_splits(
-            dx[corner_rows],
-            dy[corner_rows],
-            to_prev[at, 0, None],
-            to_prev[at, 1, None],
-            to_next[at, 0, None],
-            to_next[at, 1, None],
-            slack[at, None],
-        )
-    i, j = np.nonzero(ok)
-    i += first
-    j += first + 1
+    x, y = np.ascontiguousarray(nodes[:, 0]), np.ascontiguousarray(nodes[:, 1])
+    step = max(1, TANGENT_PAIRS // max(1, len(nodes) - first))
+    found_i: list[np.ndarray] = []
+    found_j: list[np.ndarray] = []
+    for top in range(first, last, step):
+        bottom = min(last, top + step)
+        dx = x[None, top + 1 :] - x[top:bottom, None]
+        dy = y[None, top + 1 :] - y[top:bottom, None]
+        keep = np.ones(dx.shape, dtype=bool)
+        # Rows are nodes in order, so the corner rows are the first ``corners`` ones.
+        corners = max(0, min(bottom, n_corners) - top)
+        if corners:
+            at = slice(top, top + corners)
+            keep[:corners] = ~_splits(
+                dx[:corners],
+                dy[:corners],
+                to_prev[at, 0, None],
+                to_prev[at, 1, None],
+                to_next[at, 0, None],
+                to_next[at, 1, None],
+                slack[at, None],
+            )
+        i, j = np.nonzero(keep)
+        i += top
+        j += top + 1
+        later = j > i
+        found_i.append(i[later])
+        found_j.append(j[later])
+    i, j = np.concatenate(found_i), np.concatenate(found_j)
     at_j = np.flatnonzero(j < n_corners)
     if len(at_j):
         ii, jj = i[at_j], j[at_j]
@@ -218,7 +242,10 @@ def _splits(
 
 @dataclass(frozen=True, eq=False)
 class _Occluders:
-    """For each node, arcs of directions in which a nearby obstacle blocks everything beyond it.
+    """For each node, arcs of directions in which nearby walls block everything beyond them.
+
+    An occluder is a polyline of free space's outline seen from one node: a whole hole (its
+    convex hull), or a *chain* of consecutive ring vertices near the node.
 
     Attributes
     ----------
@@ -241,46 +268,58 @@ class _Occluders:
 
     @classmethod
     def build(cls, free: FreeSpace, nodes: np.ndarray) -> _Occluders:
-        """Occluders from the holes of free space (the merged obstacles inside the workspace).
+        """Occluders from the holes of free space and from chains of every ring near each node.
 
-        Why this is exact: a node ``s`` outside a simple polygon ``P`` sees ``P`` (and its
-        interior) under one arc of directions, the range of the unwrapped angle along ``P``'s
-        ring. Every direction strictly inside that arc meets ``P``'s interior, and a segment in
-        that direction that ends farther from ``s`` than all of ``P``'s vertices must pass
-        through it.
+        Why this is exact. *Holes*: a node ``s`` outside a simple polygon ``P`` sees ``P`` (and
+        its interior) under one arc of directions, the range of the unwrapped angle along
+        ``P``'s ring; every direction strictly inside that arc meets ``P``'s interior, and a
+        segment in that direction that ends farther from ``s`` than all of ``P``'s vertices
+        must pass through it. From outside its convex hull, ``P`` and the hull are seen under
+        the same arc and have the same farthest vertex, so the hull (a few vertices, where a
+        hole of a map has hundreds) stands in for ``P``; nodes inside the hull do without it.
+
+        *Chains*: the outline of free space seen from a free point ``s`` along a chain of
+        consecutive ring vertices sweeps the range of its unwrapped angle; every direction
+        strictly inside it meets the chain, within the distance of its farthest vertex. Where
+        a ray from ``s`` crosses the outline, it passes into an obstacle just after the
+        crossing, or it was in one just before (``s`` itself is free): a segment in that
+        direction that reaches beyond the farthest vertex is blocked. Chains need no closed
+        ring, so the walls of the exterior ring (on a map from an occupancy grid, one ring
+        carries nearly all of them) block as well as holes do.
         """
-        rings = [
-            np.asarray(ring.coords, dtype=float)[:-1]
-            for polygon in getattr(free.region, "geoms", [free.region])
-            for ring in polygon.interiors
-        ]
+        n = len(nodes)
         empty = np.empty((0, 2))
-        if not rings or len(nodes) == 0:
-            return cls(np.full((len(nodes), 0), -1), empty, empty, np.empty(0, bool), np.empty(0))
+        polygons = list(getattr(free.region, "geoms", [free.region]))
+        holes = np.asarray([ring for p in polygons for ring in p.interiors], dtype=object)
+        if not polygons or n == 0:
+            return cls(np.full((n, 0), -1), empty, empty, np.empty(0, bool), np.empty(0))
+        rings = [np.asarray(p.exterior.coords, dtype=float)[:-1] for p in polygons]
+        rings += [np.asarray(ring.coords, dtype=float)[:-1] for ring in holes]
         sizes = np.array([len(r) for r in rings])
-        starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
         vertices = np.concatenate(rings)
+        # Ring of each vertex, and its hole's number (-1 on an exterior ring).
         ring_of = np.repeat(np.arange(len(rings)), sizes)
-        following = np.arange(len(vertices)) + 1
-        following[starts + sizes - 1] = starts
-        table = _nearest_rings(nodes, vertices, ring_of, OCCLUDERS_PER_NODE)
-        owner, rank = np.nonzero(table >= 0)
-        ring = table[owner, rank]
-        pieces = [
-            _arcs(nodes[owner[s]], ring[s], vertices, following, starts, sizes, free.tolerance)
-            for s in (
-                slice(first, first + OCCLUDER_BLOCK)
-                for first in range(0, len(ring), OCCLUDER_BLOCK)
-            )
-        ]
-        lo = np.concatenate([p[0] for p in pieces])
-        hi = np.concatenate([p[1] for p in pieces])
-        reach2 = np.concatenate([p[2] for p in pieces])
-        usable = np.concatenate([p[3] for p in pieces])
-        table[owner, rank] = np.where(usable, np.arange(len(ring)), -1)
-        # Keep each row's usable occluders first, so a row's list ends at its first -1.
-        order = np.argsort(table < 0, axis=1, kind="stable")
-        table = np.take_along_axis(table, order, axis=1)
+        hole_of = ring_of - len(polygons)
+        k = min(NEAREST_VERTICES, len(vertices))
+        distance, near = cKDTree(vertices).query(nodes, k=k)
+        distance, near = distance.reshape(n, k), near.reshape(n, k)
+        hole_parts, covered, convex = _hole_pieces(nodes, holes, hole_of[near], free.tolerance)
+        chain_parts = _chain_pieces(
+            nodes, vertices, ring_of, hole_of, convex, covered, distance, near, free
+        )
+        owner, lo, hi, reach2, near = (
+            np.concatenate(v) for v in zip(hole_parts, chain_parts, strict=True)
+        )
+        # Nearest occluders first: most blocked pairs leave after the first ranks.
+        order = np.lexsort((near, owner))
+        owner, lo, hi, reach2 = owner[order], lo[order], hi[order], reach2[order]
+        count = np.bincount(owner, minlength=n)
+        rank = np.arange(len(owner)) - np.repeat(np.cumsum(count) - count, count)
+        width = int(count.max(initial=0))
+        kept = rank < width
+        owner, rank, lo, hi, reach2 = (v[kept] for v in (owner, rank, lo, hi, reach2))
+        table = np.full((n, width), -1, dtype=np.intp)
+        table[owner, rank] = np.arange(len(owner))
         return cls(
             table,
             np.column_stack([np.cos(lo), np.sin(lo)]),
@@ -317,76 +356,201 @@ class _Occluders:
         return blocked
 
 
+_Pieces = tuple[np.ndarray, ...]
+"""Usable occluders: owner node, ``lo``, ``hi``, ``reach2``, distance of the nearest vertex."""
+
+
+def _hole_pieces(
+    nodes: np.ndarray, holes: np.ndarray, near: np.ndarray, tolerance: float
+) -> tuple[_Pieces, np.ndarray, np.ndarray]:
+    """The convex hulls of the holes owning the vertices nearest each node.
+
+    ``near`` holds the hole of each node's nearest vertices, nearest first (``-1``: not a
+    hole); the first :data:`OCCLUDERS_PER_NODE` distinct ones are used. Returns the usable
+    pieces, the pairs they cover as sorted keys ``node * len(holes) + hole``, and whether each
+    hole is convex (its hull's area is its own).
+    """
+    if not len(holes):
+        return _no_pieces(), np.empty(0, dtype=np.intp), np.empty(0, dtype=bool)
+    hulls = shapely.convex_hull(holes)
+    convex = shapely.area(hulls) <= shapely.area(shapely.polygons(holes)) * (1 + 1e-9)
+    coords, which = shapely.get_coordinates(hulls, return_index=True)
+    # Closed rings: drop each hull's repeated first vertex.
+    closing = np.r_[which[1:] != which[:-1], True]
+    vertices, hull_of = coords[~closing], which[~closing]
+    sizes = np.bincount(hull_of, minlength=len(holes))
+    starts = np.cumsum(sizes) - sizes
+    table = _first_distinct(near, OCCLUDERS_PER_NODE)
+    owner, rank = np.nonzero(table >= 0)
+    ring = table[owner, rank]
+    arcs = _arcs(nodes[owner], vertices, None, starts[ring], sizes[ring], True, tolerance)
+    usable = arcs[-1]
+    pieces = (owner[usable], *(a[usable] for a in arcs[:-1]))
+    return pieces, np.sort(owner[usable] * len(holes) + ring[usable]), convex
+
+
+def _chain_pieces(
+    nodes: np.ndarray,
+    vertices: np.ndarray,
+    ring_of: np.ndarray,
+    hole_of: np.ndarray,
+    convex: np.ndarray,
+    covered: np.ndarray,
+    distance: np.ndarray,
+    near: np.ndarray,
+    free: FreeSpace,
+) -> _Pieces:
+    """Chains of consecutive ring vertices among the :data:`CHAIN_VERTICES` nearest each node.
+
+    ``distance`` and ``near`` are each node's nearest vertices, nearest first. Chains run along
+    the exterior rings and the holes that are not convex and not already an occluder of the
+    node whole (``covered``, sorted keys ``node * len(convex) + hole``): a tangent segment
+    never meets its own convex obstacle again. A node's own vertex (and any within the
+    tolerance of it) splits the chain it lies on; long chains are cut into pieces of at most
+    :data:`CHAIN_LENGTH` vertices (one shared at each cut), which keeps each piece's farthest
+    vertex near.
+    """
+    k = min(CHAIN_VERTICES, near.shape[1])
+    vertex = near[:, :k].ravel()
+    hole = hole_of[vertex]
+    use = distance[:, :k].ravel() > 8 * free.tolerance
+    if len(convex):
+        use &= (hole < 0) | ~convex[np.maximum(hole, 0)]
+    entry = np.flatnonzero(use)
+    node, vertex, hole = entry // k, vertex[entry], hole[entry]
+    if len(covered):
+        key = node * len(convex) + hole
+        at = np.minimum(np.searchsorted(covered, key), len(covered) - 1)
+        alone = (hole < 0) | (covered[at] != key)
+        node, vertex = node[alone], vertex[alone]
+    # Each node's vertices in ring order: a chain is a run of consecutive indices.
+    order = np.argsort(node * len(vertices) + vertex)
+    node, vertex = node[order], vertex[order]
+    joined = (
+        (vertex[1:] == vertex[:-1] + 1)
+        & (node[1:] == node[:-1])
+        & (ring_of[vertex[1:]] == ring_of[vertex[:-1]])
+    )
+    run_start = np.flatnonzero(np.r_[True, ~joined]) if len(node) else np.empty(0, np.intp)
+    run_size = np.diff(np.r_[run_start, len(node)])
+    # Pieces of at most CHAIN_LENGTH vertices, consecutive pieces sharing one.
+    step = CHAIN_LENGTH - 1
+    pieces = np.where(run_size >= 2, -(-(run_size - 1) // step), 0)
+    run = np.repeat(np.arange(len(run_start)), pieces)
+    index = np.arange(len(run)) - np.repeat(np.cumsum(pieces) - pieces, pieces)
+    first = run_start[run] + index * step
+    count = np.minimum(CHAIN_LENGTH, run_size[run] - index * step)
+    owner = node[first]
+    arcs = _arcs(nodes[owner], vertices, vertex, first, count, False, free.tolerance)
+    usable = arcs[-1]
+    return owner[usable], *(a[usable] for a in arcs[:-1])
+
+
+def _no_pieces() -> _Pieces:
+    empty = np.empty(0)
+    return np.empty(0, dtype=np.intp), empty, empty, empty, empty
+
+
 def _arcs(
     origins: np.ndarray,
-    ring: np.ndarray,
     vertices: np.ndarray,
-    following: np.ndarray,
-    starts: np.ndarray,
-    sizes: np.ndarray,
+    ids: np.ndarray | None,
+    first: np.ndarray,
+    count: np.ndarray,
+    closed: bool,
     tolerance: float,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Arc of directions and padded reach of ring ``ring[p]`` seen from ``origins[p]``.
+) -> tuple[np.ndarray, ...]:
+    """Arc of directions and padded reach of each polyline seen from ``origins[p]``.
 
-    Returns the arc's bounds ``lo <= hi`` (radians, shrunk by the margin), the squared reach and
-    whether the pair is usable at all.
+    Polyline ``p`` has the vertices ``vertices[ids[first[p]:first[p] + count[p]]]`` (``ids``
+    ``None``: the identity), and is a ring when ``closed``. Returns the arc's bounds
+    ``lo <= hi`` (radians, shrunk by the margin), the squared reach, the distance of the
+    nearest vertex and whether the piece is usable at all. Works through the pieces in blocks
+    of :data:`OCCLUDER_ROWS` vertices.
     """
-    # One row per (pair, ring vertex): the pairs' rings laid out end to end.
-    count = sizes[ring]
-    pair_start = np.cumsum(count) - count
-    pair_of = np.repeat(np.arange(len(ring)), count)
-    vertex = starts[ring][pair_of] + np.arange(count.sum()) - pair_start[pair_of]
-    ox, oy = origins[pair_of, 0], origins[pair_of, 1]
-    ax, ay = vertices[vertex, 0] - ox, vertices[vertex, 1] - oy
-    bx, by = vertices[following[vertex], 0] - ox, vertices[following[vertex], 1] - oy
+    results = []
+    ends = np.cumsum(count)
+    cut = 0
+    while cut < len(count):
+        stop = max(cut + 1, int(np.searchsorted(ends, ends[cut] - count[cut] + OCCLUDER_ROWS)))
+        s = slice(cut, stop)
+        results.append(
+            _block_arcs(origins[s], vertices, ids, first[s], count[s], closed, tolerance)
+        )
+        cut = stop
+    if not results:
+        empty = np.empty(0)
+        return empty, empty, empty, empty, np.empty(0, dtype=bool)
+    return tuple(np.concatenate(v) for v in zip(*results, strict=True))
+
+
+def _block_arcs(
+    origins: np.ndarray,
+    vertices: np.ndarray,
+    ids: np.ndarray | None,
+    first: np.ndarray,
+    count: np.ndarray,
+    closed: bool,
+    tolerance: float,
+) -> tuple[np.ndarray, ...]:
+    """:func:`_arcs` for one block of pieces."""
+    # One row per (piece, vertex): the pieces laid out end to end.
+    start = np.cumsum(count) - count
+    piece = np.repeat(np.arange(len(count)), count)
+    row = np.repeat(first - start, count) + np.arange(int(count.sum()))
+    vertex = row if ids is None else ids[row]
+    ax, ay = vertices[vertex, 0] - origins[piece, 0], vertices[vertex, 1] - origins[piece, 1]
+    following = np.arange(len(row)) + 1
+    last = start + count - 1
+    # A ring closes back to its first vertex; a chain's last vertex has no edge (a
+    # zero-length one sweeps no angle and adds no nearer point).
+    following[last] = start if closed else last
+    bx, by = ax[following], ay[following]
     # Signed angle swept along each edge (each edge is seen under less than half a turn from a
-    # point off it); cumulative sums unwrap the angle along the ring.
+    # point off it); cumulative sums unwrap the angle along the polyline.
     step = np.arctan2(ax * by - ay * bx, ax * bx + ay * by)
     unwrapped = np.cumsum(step)
-    unwrapped -= np.repeat(unwrapped[pair_start] - step[pair_start], count) + step
-    low = np.minimum.reduceat(unwrapped, pair_start)
-    high = np.maximum.reduceat(unwrapped, pair_start)
-    winding = np.add.reduceat(step, pair_start)
-    reach2 = np.maximum.reduceat(ax * ax + ay * ay, pair_start)
+    unwrapped -= np.repeat(unwrapped[start] - step[start], count) + step
+    low = np.minimum.reduceat(unwrapped, start)
+    high = np.maximum.reduceat(unwrapped, start)
+    square = ax * ax + ay * ay
+    reach2 = np.maximum.reduceat(square, start)
+    nearest = np.sqrt(np.minimum.reduceat(square, start))
     ex, ey = bx - ax, by - ay
     along = np.clip(-(ax * ex + ay * ey) / np.maximum(ex * ex + ey * ey, 1e-300), 0, 1)
-    gap = np.minimum.reduceat(np.hypot(ax + along * ex, ay + along * ey), pair_start)
-    first_angle = np.arctan2(ay[pair_start], ax[pair_start])
+    gap = np.minimum.reduceat(np.hypot(ax + along * ex, ay + along * ey), start)
+    first_angle = np.arctan2(ay[start], ax[start])
     # The margin covers rounding of the directions too: vertices at distance ``gap`` are known
     # to about the tolerance, that is to ``tolerance / gap`` radians.
     margin = np.maximum(ANGLE_MARGIN, 4 * tolerance / np.maximum(gap, tolerance))
     lo = first_angle + low + margin
     hi = first_angle + high - margin
-    # Unusable: the node is enclosed by the ring (winding a full turn), touches it (its own
-    # obstacle, or a terminal on an edge: the arc argument needs the node strictly outside), or
-    # the arc is empty after the margin.
-    usable = (np.abs(winding) < np.pi) & (gap > 8 * tolerance) & (hi > lo)
+    # Unusable: the node touches the polyline (its own obstacle, or a terminal on an edge: the
+    # arc argument needs the node strictly off it), the arc is empty after the margin, or, for
+    # a ring, the node is enclosed by it (winding a full turn).
+    usable = (gap > 8 * tolerance) & (hi > lo)
+    if closed:
+        usable &= np.abs(np.add.reduceat(step, start)) < np.pi
     # A small pad keeps a segment ending on (or within the tolerance of) the farthest vertex out
     # of the test.
     padded = (np.sqrt(reach2) * (1 + 1e-7) + 4 * tolerance) ** 2
-    return lo, hi, padded, usable
+    return lo, hi, padded, nearest, usable
 
 
-def _nearest_rings(
-    nodes: np.ndarray, vertices: np.ndarray, ring_of: np.ndarray, limit: int
-) -> np.ndarray:
-    """``(N, limit)`` distinct rings owning the vertices nearest each node, nearest first."""
-    k = min(NEAREST_VERTICES, len(vertices))
-    _, near = cKDTree(vertices).query(nodes, k=k)
-    near = np.asarray(near).reshape(len(nodes), k)
-    rings = ring_of[near]
-    order = np.argsort(rings, axis=1, kind="stable")
-    ordered = np.take_along_axis(rings, order, axis=1)
-    first = np.ones_like(ordered, dtype=bool)
-    first[:, 1:] = ordered[:, 1:] != ordered[:, :-1]
-    # Back in distance order: mark first occurrences where they stood, then rank them.
+def _first_distinct(labels: np.ndarray, limit: int) -> np.ndarray:
+    """``(N, limit)``: the first ``limit`` distinct non-negative labels of each row, in order."""
+    order = np.argsort(labels, axis=1, kind="stable")
+    ordered = np.take_along_axis(labels, order, axis=1)
+    first = ordered >= 0
+    first[:, 1:] &= ordered[:, 1:] != ordered[:, :-1]
+    # Back in the row's order: mark first occurrences where they stood, then rank them.
     mark = np.zeros_like(first)
     np.put_along_axis(mark, order, first, axis=1)
     rank = np.cumsum(mark, axis=1) - 1
     keep = mark & (rank < limit)
-    table = np.full((len(nodes), limit), -1, dtype=np.intp)
+    table = np.full((len(labels), limit), -1, dtype=np.intp)
     r, c = np.nonzero(keep)
-    table[r, rank[r, c]] = rings[r, c]
+    table[r, rank[r, c]] = labels[r, c]
     return table
 
 
@@ -410,6 +574,8 @@ class _Walls:
     start, members
         Compressed lists: the edges of cell ``c`` are ``members[start[c]:start[c + 1]]``,
         with cell ``c = iy * nx + ix``.
+    busy
+        Whether any of cells ``c``, ``c + 1``, ``c + nx``, ``c + nx + 1`` holds an edge.
     """
 
     ax: np.ndarray
@@ -423,6 +589,7 @@ class _Walls:
     ny: int
     start: np.ndarray
     members: np.ndarray
+    busy: np.ndarray
 
     @classmethod
     def build(cls, free: FreeSpace) -> _Walls:
@@ -472,6 +639,8 @@ class _Walls:
         cells = cy * nx + cx
         order = np.argsort(cells, kind="stable")
         start = np.searchsorted(cells[order], np.arange(nx * ny + 1))
+        held = np.pad((np.diff(start) > 0).reshape(ny, nx), ((0, 1), (0, 1)))
+        busy = held[:-1, :-1] | held[1:, :-1] | held[:-1, 1:] | held[1:, 1:]
         return cls(
             a[:, 0].copy(),
             a[:, 1].copy(),
@@ -484,43 +653,76 @@ class _Walls:
             ny,
             start,
             edge[order],
+            busy.ravel(),
         )
 
     def crossed(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """Whether each segment ``a[e]`` to ``b[e]`` meets a wall (closed segments)."""
+        """Whether each segment ``a[e]`` to ``b[e]`` meets a wall (closed segments).
+
+        Segments are cut into pieces no longer than a cell, tested in rounds from both ends
+        inwards (the first piece at each end, then the next one, then two, four, ...): a
+        blocked segment usually meets a wall near one of its ends, and leaves the test then.
+        """
         hit = np.zeros(len(a), dtype=bool)
-        if len(a) == 0:
-            return hit
-        # Pieces no longer than a cell: each lies in at most 2 x 2 cells.
         length = np.hypot(b[:, 0] - a[:, 0], b[:, 1] - a[:, 1])
         parts = np.maximum(1, np.ceil(length / self.cell)).astype(np.intp)
-        seg = np.repeat(np.arange(len(a)), parts)
-        k = np.arange(len(seg)) - np.repeat(np.cumsum(parts) - parts, parts)
+        # Piece k of a segment is the front half's k-th for k < half, else the back half's
+        # (parts - 1 - k)-th; round [low, high) tests the pieces of those ranks in both halves.
+        half = (parts + 1) // 2
+        alive = np.arange(len(a))
+        low, high = 0, 1
+        while len(alive):
+            total, front_half = parts[alive], half[alive]
+            front = np.maximum(np.minimum(high, front_half) - low, 0)
+            back = np.maximum(np.minimum(high, total - front_half) - low, 0)
+            count = front + back
+            seg = np.repeat(alive, count)
+            rank = np.arange(len(seg)) - np.repeat(np.cumsum(count) - count, count)
+            in_front = rank < np.repeat(front, count)
+            k = np.where(in_front, low + rank, np.repeat(total - 1 - low + front, count) - rank)
+            self._test_pieces(a, b, parts, seg, k, hit)
+            alive = alive[(high < front_half) & ~hit[alive]]
+            low, high = high, 2 * high
+        return hit
+
+    def _test_pieces(
+        self,
+        a: np.ndarray,
+        b: np.ndarray,
+        parts: np.ndarray,
+        seg: np.ndarray,
+        k: np.ndarray,
+        hit: np.ndarray,
+    ) -> None:
+        """Mark in ``hit`` the segments ``seg`` whose piece ``k`` (of ``parts``) meets a wall."""
         f0 = k / parts[seg]
         f1 = (k + 1) / parts[seg]
         ex, ey = b[seg, 0] - a[seg, 0], b[seg, 1] - a[seg, 1]
         px, py = a[seg, 0] + f0 * ex, a[seg, 1] + f0 * ey
         qx, qy = a[seg, 0] + f1 * ex, a[seg, 1] + f1 * ey
+        # Pieces no longer than a cell: each lies in at most 2 x 2 cells.
         ix0 = np.clip(((np.minimum(px, qx) - self.x0) // self.cell).astype(np.intp), 0, self.nx - 1)
         ix1 = np.clip(((np.maximum(px, qx) - self.x0) // self.cell).astype(np.intp), 0, self.nx - 1)
         iy0 = np.clip(((np.minimum(py, qy) - self.y0) // self.cell).astype(np.intp), 0, self.ny - 1)
         iy1 = np.clip(((np.maximum(py, qy) - self.y0) // self.cell).astype(np.intp), 0, self.ny - 1)
+        # Most cells of a map are open floor: drop the pieces whose 2 x 2 cells hold no wall.
+        busy = np.flatnonzero(self.busy[iy0 * self.nx + ix0])
+        seg, px, py, qx, qy, ix0, ix1, iy0, iy1 = (
+            v[busy] for v in (seg, px, py, qx, qy, ix0, ix1, iy0, iy1)
+        )
         for cx, cy in ((ix0, iy0), (ix1, iy0), (ix0, iy1), (ix1, iy1)):
             # The same cell twice (a piece inside one column or row) is tested once.
-            fresh = np.ones(len(seg), dtype=bool)
+            fresh = ~hit[seg]
             if cx is ix1:
                 fresh &= ix1 != ix0
             if cy is iy1:
                 fresh &= iy1 != iy0
-            fresh &= ~hit[seg]
             piece = np.flatnonzero(fresh)
             cells = cy[piece] * self.nx + cx[piece]
             first, count = self.start[cells], self.start[cells + 1] - self.start[cells]
             piece_of = np.repeat(piece, count)
             edge = self.members[
-                np.repeat(first, count)
-                + np.arange(count.sum())
-                - np.repeat(np.cumsum(count) - count, count)
+                np.repeat(first - (np.cumsum(count) - count), count) + np.arange(count.sum())
             ]
             meets = _segments_meet(
                 px[piece_of],
@@ -533,7 +735,6 @@ class _Walls:
                 self.by[edge],
             )
             hit[seg[piece_of[meets]]] = True
-        return hit
 
 
 def _segments_meet(
