@@ -12,11 +12,20 @@ import math
 import numpy as np
 import pytest
 
-from mdpp_opt.geometry.distances import distance_matrix
-from mdpp_opt.geometry.freespace import build_free_space
+from mdpp_opt.generate import generate_instance
+from mdpp_opt.geometry.distances import distance_matrix, terminal_distances
+from mdpp_opt.geometry.freespace import FreeSpace, build_free_space
 from mdpp_opt.geometry.reference import brute_force_visibility, segments_free
-from mdpp_opt.geometry.visibility import build_visibility_graph
-from mdpp_opt.instance import Instance
+from mdpp_opt.geometry.visibility import (
+    TANGENT_TOLERANCE,
+    _Occluders,
+    _tangent_pairs,
+    _unit,
+    build_visibility_graph,
+)
+from mdpp_opt.instance import Instance, Task
+from mdpp_opt.occupancy import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
+from tests.geometry_support import assert_same_f, brute_force_f
 
 SQUARE = ((0, 0), (2, 0), (2, 2), (0, 2))
 CUP = ((0, 0), (3, 0), (3, 3), (2, 3), (2, 1), (1, 1), (1, 3), (0, 3))
@@ -169,3 +178,100 @@ def test_stats_count_each_filter() -> None:
     stats = graph.stats
     assert stats["pairs"] == 10 * 9 // 2
     assert stats["pairs"] >= stats["tangent"] >= stats["exact_tests"] >= len(graph.rows)
+
+
+def _office_grid(seed: int) -> OccupancyGrid:
+    """A small occupancy grid like a real map: one outer wall, rooms with doors, a staircase
+    diagonal wall, pillars and an unknown corner (its free region is one polygon whose exterior
+    ring carries most walls, with a few holes)."""
+    rng = np.random.default_rng(seed)
+    rows, cols = 60, 90
+    state = np.full((rows, cols), FREE, dtype=np.uint8)
+    state[[0, -1], :] = OCCUPIED
+    state[:, [0, -1]] = OCCUPIED
+    state[:, 30] = OCCUPIED
+    state[8:16, 30] = FREE
+    state[40:48, 30] = FREE
+    state[:, 60] = OCCUPIED
+    state[25:33, 60] = FREE
+    state[30, 1:30] = OCCUPIED
+    state[30, 10:18] = FREE
+    for t in range(18):
+        state[35 + t, 63 + t : 65 + t] = OCCUPIED
+    for _ in range(5):
+        i, j = int(rng.integers(4, rows - 6)), int(rng.integers(4, cols - 6))
+        if j % 30 > 4 and j % 30 < 26:
+            state[i : i + 3, j : j + 2] = OCCUPIED
+    state[50:59, 1:8] = UNKNOWN
+    state.setflags(write=False)
+    return OccupancyGrid(
+        source="office.yaml",
+        image="office.pgm",
+        resolution=0.05,
+        origin=(-1.0, 2.0, 0.3),
+        state=state,
+        grey=state,
+    )
+
+
+def _grid_instance(seed: int, radius: float) -> Instance:
+    """Six terminals in random cells well clear of every blocked cell."""
+    from scipy import ndimage
+
+    grid = _office_grid(seed)
+    clear = ndimage.distance_transform_edt(grid.state == FREE) > radius / grid.resolution + 3
+    cells = np.argwhere(clear)
+    rng = np.random.default_rng(seed)
+    pick = cells[rng.choice(len(cells), 6, replace=False)]
+    x, y = grid.to_map(pick[:, 0] + rng.random(6), pick[:, 1] + rng.random(6))
+    points = [(float(a), float(b)) for a, b in zip(x, y, strict=True)]
+    return Instance(
+        name="office",
+        start=points[0],
+        end=points[-1],
+        tasks=tuple(Task(p) for p in points[1:-1]),
+        robot_radius=radius,
+        grid=grid,
+    )
+
+
+GRID_CASES = [(seed, radius) for seed in (0, 1) for radius in (0.0, 0.1)]
+
+
+def _occluder_verdicts(free: FreeSpace) -> tuple[np.ndarray, np.ndarray]:
+    """(rejected by the occluders, free by shapely) for every tangent pair of corners."""
+    nodes = np.concatenate([free.corners, free.pinches])
+    n = len(free.corners)
+    to_prev = _unit(free.corner_prev - free.corners)
+    to_next = _unit(free.corner_next - free.corners)
+    slack = np.full(n, TANGENT_TOLERANCE)
+    i, j = _tangent_pairs(nodes, n, to_prev, to_next, slack, 0, len(nodes))
+    rejected = _Occluders.build(free, nodes).blocked(nodes, i, j)
+    return rejected, segments_free(free, nodes[i], nodes[j])
+
+
+@pytest.mark.parametrize(("seed", "radius"), GRID_CASES)
+def test_occluders_reject_only_blocked_segments_on_a_grid_map(seed: int, radius: float) -> None:
+    # Chains of the exterior ring do most of the work on a map: they must never reject a free
+    # segment, and they reject most blocked ones (holes alone: about half here).
+    rejected, free_pairs = _occluder_verdicts(build_free_space(_grid_instance(seed, radius)))
+    assert not np.any(rejected & free_pairs)
+    assert rejected.sum() >= 0.75 * (~free_pairs).sum()
+
+
+@pytest.mark.parametrize("kind", ["nonconvex", "warehouse"])
+def test_occluders_reject_only_blocked_segments_on_generated_fields(kind: str) -> None:
+    free = build_free_space(generate_instance(25, 4, seed=5, robot_radius=0.1, kind=kind))
+    rejected, free_pairs = _occluder_verdicts(free)
+    assert not np.any(rejected & free_pairs)
+    assert rejected.sum() >= 0.9 * (~free_pairs).sum()
+
+
+@pytest.mark.parametrize(("seed", "radius"), GRID_CASES)
+def test_fast_f_equals_brute_force_on_a_grid_map(seed: int, radius: float) -> None:
+    instance = _grid_instance(seed, radius)
+    free = build_free_space(instance)
+    terminals = np.asarray(instance.terminals, dtype=float)
+    fast = terminal_distances(free, terminals)
+    assert_same_f(fast.distances, brute_force_f(free, terminals))
+    assert np.isfinite(fast.distances).all()
