@@ -51,7 +51,7 @@ TANGENT_PAIRS = 50_000
 OCCLUDERS_PER_NODE = 32
 """How many nearby merged obstacles each node uses to reject blocked candidates cheaply."""
 
-NEAREST_VERTICES = 160
+NEAREST_VERTICES = 96
 """Obstacle vertices looked up around each node to find its nearest obstacles."""
 
 WALL_CELLS_PER_EDGE = 2.0
@@ -165,56 +165,59 @@ def _tangent_pairs(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Pairs ``(i, j)``, ``first <= i < last``, ``i < j``, tangent at every corner end.
 
-    The test at the row end runs on dense ``rows x later nodes`` blocks (no index arrays) of
-    about :data:`TANGENT_PAIRS` pairs, which stay in the processor's cache; the test at the
-    column end only on the pairs that survived it. Coordinates are kept in separate contiguous
+    Both ends are tested on dense ``rows x later nodes`` blocks (no index arrays) of about
+    :data:`TANGENT_PAIRS` pairs, which stay in the processor's cache: the row's corner
+    broadcast along the rows, the column's along the columns (non-corner nodes get zero
+    neighbour vectors, which never split). The test is the same from either end: negating the
+    direction negates both cross products exactly. Coordinates are kept in separate contiguous
     arrays: strided ``[..., 0]`` views cost more than the arithmetic.
     """
+    total = len(nodes)
     x, y = np.ascontiguousarray(nodes[:, 0]), np.ascontiguousarray(nodes[:, 1])
-    step = max(1, TANGENT_PAIRS // max(1, len(nodes) - first))
+    # Neighbour vectors and slack per node, zero beyond the corners.
+    ux, uy, wx, wy, sine = (np.zeros(total) for _ in range(5))
+    ux[:n_corners], uy[:n_corners] = to_prev[:, 0], to_prev[:, 1]
+    wx[:n_corners], wy[:n_corners] = to_next[:, 0], to_next[:, 1]
+    sine[:n_corners] = slack
+    step = max(1, TANGENT_PAIRS // max(1, total - first))
     found_i: list[np.ndarray] = []
     found_j: list[np.ndarray] = []
     for top in range(first, last, step):
         bottom = min(last, top + step)
         dx = x[None, top + 1 :] - x[top:bottom, None]
         dy = y[None, top + 1 :] - y[top:bottom, None]
-        keep = np.ones(dx.shape, dtype=bool)
+        later = slice(top + 1, total)
+        keep = ~_splits(
+            dx,
+            dy,
+            ux[None, later],
+            uy[None, later],
+            wx[None, later],
+            wy[None, later],
+            sine[None, later],
+        )
         # Rows are nodes in order, so the corner rows are the first ``corners`` ones.
         corners = max(0, min(bottom, n_corners) - top)
         if corners:
             at = slice(top, top + corners)
-            keep[:corners] = ~_splits(
+            keep[:corners] &= ~_splits(
                 dx[:corners],
                 dy[:corners],
-                to_prev[at, 0, None],
-                to_prev[at, 1, None],
-                to_next[at, 0, None],
-                to_next[at, 1, None],
-                slack[at, None],
+                ux[at, None],
+                uy[at, None],
+                wx[at, None],
+                wy[at, None],
+                sine[at, None],
             )
         i, j = np.nonzero(keep)
         i += top
         j += top + 1
-        later = j > i
-        found_i.append(i[later])
-        found_j.append(j[later])
-    i, j = np.concatenate(found_i), np.concatenate(found_j)
-    at_j = np.flatnonzero(j < n_corners)
-    if len(at_j):
-        ii, jj = i[at_j], j[at_j]
-        split = _splits(
-            x[ii] - x[jj],
-            y[ii] - y[jj],
-            to_prev[jj, 0],
-            to_prev[jj, 1],
-            to_next[jj, 0],
-            to_next[jj, 1],
-            slack[jj],
-        )
-        keep = np.ones(len(i), dtype=bool)
-        keep[at_j[split]] = False
-        i, j = i[keep], j[keep]
-    return i, j
+        ahead = j > i
+        found_i.append(i[ahead])
+        found_j.append(j[ahead])
+    if not found_i:
+        return np.empty(0, dtype=np.intp), np.empty(0, dtype=np.intp)
+    return np.concatenate(found_i), np.concatenate(found_j)
 
 
 def _splits(
