@@ -165,50 +165,31 @@ def _tangent_pairs(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Pairs ``(i, j)``, ``first <= i < last``, ``i < j``, tangent at every corner end.
 
-    Both ends are tested on dense ``rows x later nodes`` blocks (no index arrays) of about
-    :data:`TANGENT_PAIRS` pairs, which stay in the processor's cache: the row's corner
-    broadcast along the rows, the column's along the columns (non-corner nodes get zero
-    neighbour vectors, which never split). The test is the same from either end: negating the
-    direction negates both cross products exactly. Coordinates are kept in separate contiguous
-    arrays: strided ``[..., 0]`` views cost more than the arithmetic.
+    A cheap sufficient test for splitting (:func:`_wedges`) runs at both ends on dense
+    ``rows x later nodes`` blocks (no index arrays) of about :data:`TANGENT_PAIRS` pairs, which
+    stay in the processor's cache: the row's corner broadcast along the rows, the column's
+    along the columns. The exact test (:func:`_splits`) then decides the few pairs left, so
+    the result is the exact test's. Coordinates are kept in separate contiguous arrays: strided
+    ``[..., 0]`` views cost more than the arithmetic.
     """
     total = len(nodes)
     x, y = np.ascontiguousarray(nodes[:, 0]), np.ascontiguousarray(nodes[:, 1])
-    # Neighbour vectors and slack per node, zero beyond the corners.
-    ux, uy, wx, wy, sine = (np.zeros(total) for _ in range(5))
-    ux[:n_corners], uy[:n_corners] = to_prev[:, 0], to_prev[:, 1]
-    wx[:n_corners], wy[:n_corners] = to_next[:, 0], to_next[:, 1]
-    sine[:n_corners] = slack
+    bx, by, inside = _wedges(to_prev, to_next, slack, total)
     step = max(1, TANGENT_PAIRS // max(1, total - first))
     found_i: list[np.ndarray] = []
     found_j: list[np.ndarray] = []
     for top in range(first, last, step):
         bottom = min(last, top + step)
-        dx = x[None, top + 1 :] - x[top:bottom, None]
-        dy = y[None, top + 1 :] - y[top:bottom, None]
-        later = slice(top + 1, total)
-        keep = ~_splits(
-            dx,
-            dy,
-            ux[None, later],
-            uy[None, later],
-            wx[None, later],
-            wy[None, later],
-            sine[None, later],
-        )
-        # Rows are nodes in order, so the corner rows are the first ``corners`` ones.
-        corners = max(0, min(bottom, n_corners) - top)
-        if corners:
-            at = slice(top, top + corners)
-            keep[:corners] &= ~_splits(
-                dx[:corners],
-                dy[:corners],
-                ux[at, None],
-                uy[at, None],
-                wx[at, None],
-                wy[at, None],
-                sine[at, None],
-            )
+        rows, later = slice(top, bottom), slice(top + 1, total)
+        dx = x[None, later] - x[rows, None]
+        dy = y[None, later] - y[rows, None]
+        length2 = dx * dx + dy * dy
+        along = dx * bx[None, later] + dy * by[None, later]
+        keep = along * along <= inside[None, later] * length2
+        np.multiply(dx, bx[rows, None], out=along)
+        along += dy * by[rows, None]
+        length2 *= inside[rows, None]
+        keep &= along * along <= length2
         i, j = np.nonzero(keep)
         i += top
         j += top + 1
@@ -217,7 +198,52 @@ def _tangent_pairs(
         found_j.append(j[ahead])
     if not found_i:
         return np.empty(0, dtype=np.intp), np.empty(0, dtype=np.intp)
-    return np.concatenate(found_i), np.concatenate(found_j)
+    i, j = np.concatenate(found_i), np.concatenate(found_j)
+    # The exact test at the row end, then at the column end (the direction from the corner).
+    for row_end in (True, False):
+        end, other = (i, j) if row_end else (j, i)
+        at = np.flatnonzero(end < n_corners)
+        e, o = end[at], other[at]
+        split = _splits(
+            x[o] - x[e],
+            y[o] - y[e],
+            to_prev[e, 0],
+            to_prev[e, 1],
+            to_next[e, 0],
+            to_next[e, 1],
+            slack[e],
+        )
+        keep = np.ones(len(i), dtype=bool)
+        keep[at[split]] = False
+        i, j = i[keep], j[keep]
+    return i, j
+
+
+def _wedges(
+    to_prev: np.ndarray, to_next: np.ndarray, slack: np.ndarray, total: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per node, a test that a direction ``d`` surely splits the corner's neighbours.
+
+    The directions that split ``u`` and ``w`` (see :func:`_splits`) fill the wedge between
+    them, of half-angle ``phi`` about the bisector ``b = (u + w) / |u + w|``, and the opposite
+    wedge: ``|d . b| > cos(phi) |d|``. Returned are ``b`` and ``c = cos^2(phi - margin)``:
+    ``(d . b)^2 > c |d|^2`` puts ``d`` inside a wedge by more than ``margin`` radians, so at
+    least ``sin(margin) >= 2 * slack`` from either neighbour's line, where the exact test
+    (with slack ``slack * |d|_1 <= 1.42 * slack * |d|``) splits too; the extra 1e-7 radians
+    cover rounding. Where rounding could matter (a nearly straight or needle-sharp corner)
+    and for nodes that are not corners, ``b = 0`` and ``c = 2``: never sure, decided exactly.
+    """
+    n = len(to_prev)
+    middle = to_prev + to_next
+    norm = np.hypot(middle[:, 0], middle[:, 1])
+    half = np.arccos(np.clip(norm / 2, 0.0, 1.0))
+    inner = half - (np.arcsin(np.minimum(1.0, 2 * slack)) + 1e-7)
+    sure = (norm > 1e-6) & (inner > 0) & (np.sin(2 * np.maximum(inner, 0)) > 1e-6)
+    bx, by, inside = np.zeros(total), np.zeros(total), np.full(total, 2.0)
+    scale = np.where(sure, 1 / np.maximum(norm, 1e-300), 0.0)
+    bx[:n], by[:n] = middle[:, 0] * scale, middle[:, 1] * scale
+    inside[:n] = np.where(sure, np.cos(np.where(sure, inner, 0.0)) ** 2, 2.0)
+    return bx, by, inside
 
 
 def _splits(
