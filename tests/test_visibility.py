@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 import pytest
+import shapely
 
 from mdpp_opt.generate import generate_instance
 from mdpp_opt.geometry.distances import distance_matrix, terminal_distances
@@ -19,6 +20,7 @@ from mdpp_opt.geometry.reference import brute_force_visibility, segments_free
 from mdpp_opt.geometry.visibility import (
     TANGENT_TOLERANCE,
     _Occluders,
+    _Raster,
     _tangent_pairs,
     _unit,
     build_visibility_graph,
@@ -238,15 +240,19 @@ def _grid_instance(seed: int, radius: float) -> Instance:
 GRID_CASES = [(seed, radius) for seed in (0, 1) for radius in (0.0, 0.1)]
 
 
-def _occluder_verdicts(free: FreeSpace) -> tuple[np.ndarray, np.ndarray]:
-    """(rejected by the occluders, free by shapely) for every tangent pair of corners."""
+def _prefilter_verdicts(
+    free: FreeSpace, prefilter: type[_Occluders] | type[_Raster] = _Occluders
+) -> tuple[np.ndarray, np.ndarray]:
+    """(rejected by the prefilter, free by shapely) for every tangent pair of corners."""
     nodes = np.concatenate([free.corners, free.pinches])
     n = len(free.corners)
     to_prev = _unit(free.corner_prev - free.corners)
     to_next = _unit(free.corner_next - free.corners)
     slack = np.full(n, TANGENT_TOLERANCE)
     i, j = _tangent_pairs(nodes, n, to_prev, to_next, slack, 0, len(nodes))
-    rejected = _Occluders.build(free, nodes).blocked(nodes, i, j)
+    test = prefilter.build(free, nodes)
+    assert test is not None
+    rejected = test.blocked(nodes, i, j)
     return rejected, segments_free(free, nodes[i], nodes[j])
 
 
@@ -254,7 +260,7 @@ def _occluder_verdicts(free: FreeSpace) -> tuple[np.ndarray, np.ndarray]:
 def test_occluders_reject_only_blocked_segments_on_a_grid_map(seed: int, radius: float) -> None:
     # Chains of the exterior ring do most of the work on a map: they must never reject a free
     # segment, and they reject most blocked ones (holes alone: about half here).
-    rejected, free_pairs = _occluder_verdicts(build_free_space(_grid_instance(seed, radius)))
+    rejected, free_pairs = _prefilter_verdicts(build_free_space(_grid_instance(seed, radius)))
     assert not np.any(rejected & free_pairs)
     assert rejected.sum() >= 0.75 * (~free_pairs).sum()
 
@@ -262,9 +268,67 @@ def test_occluders_reject_only_blocked_segments_on_a_grid_map(seed: int, radius:
 @pytest.mark.parametrize("kind", ["nonconvex", "warehouse"])
 def test_occluders_reject_only_blocked_segments_on_generated_fields(kind: str) -> None:
     free = build_free_space(generate_instance(25, 4, seed=5, robot_radius=0.1, kind=kind))
-    rejected, free_pairs = _occluder_verdicts(free)
+    assert free.raster is None
+    rejected, free_pairs = _prefilter_verdicts(free)
     assert not np.any(rejected & free_pairs)
     assert rejected.sum() >= 0.9 * (~free_pairs).sum()
+
+
+@pytest.mark.parametrize(("seed", "radius"), GRID_CASES)
+def test_raster_rejects_only_blocked_segments_on_a_grid_map(seed: int, radius: float) -> None:
+    rejected, free_pairs = _prefilter_verdicts(
+        build_free_space(_grid_instance(seed, radius)), _Raster
+    )
+    assert not np.any(rejected & free_pairs)
+    assert rejected.sum() >= 0.75 * (~free_pairs).sum()
+
+
+def test_raster_places_terminals_in_free_cells_and_corners_on_cell_sides() -> None:
+    # The transform from the map frame (rotated, moved) to the padded cells: a swapped axis or
+    # a missing pad would put terminals in blocked cells and corners off the lattice.
+    instance = _grid_instance(0, 0.1)
+    free = build_free_space(instance)
+    raster = free.raster
+    assert raster is not None
+    rows, cols = instance.grid.shape
+    assert raster.blocked.shape == (rows + 2, cols + 2)
+    transform = raster.transform
+    cells = np.asarray(instance.terminals) @ transform[:, :2].T + transform[:, 2]
+    assert not raster.blocked[tuple(np.floor(cells).astype(int).T)].any()
+    corners = free.corners @ transform[:, :2].T + transform[:, 2]
+    on_lattice = np.all(np.abs(corners - np.round(corners)) < 1e-9, axis=1)
+    assert on_lattice.mean() > 0.9
+
+
+def test_fast_f_equals_brute_force_on_a_grid_map_with_obstacles_and_a_boundary() -> None:
+    # Extra obstacles and a boundary cut free space beyond the grid's cells: the raster does
+    # not know them, and must stay conservative (the exact test finds them).
+    base = _grid_instance(1, 0.1)
+    x, y = base.grid.to_map(np.array([60.0, 5.0, 5.0, 60.0]), np.array([5.0, 5.0, 85.0, 85.0]))
+    boundary = tuple((float(a), float(b)) for a, b in zip(x, y, strict=True))
+    bx, by = base.grid.to_map(np.array([22.0, 22.0, 27.0, 27.0]), np.array([40, 48, 48, 40.0]))
+    block = tuple((float(a), float(b)) for a, b in zip(bx, by, strict=True))
+    terminals = [
+        t
+        for t in base.terminals
+        if shapely.Polygon(boundary).buffer(-0.2).contains(shapely.Point(t))
+        and not shapely.Polygon(block).buffer(0.2).contains(shapely.Point(t))
+    ]
+    assert len(terminals) >= 3
+    instance = Instance(
+        name="office",
+        start=terminals[0],
+        end=terminals[-1],
+        tasks=tuple(Task(p) for p in terminals[1:-1]),
+        obstacles=(block,),
+        boundary=boundary,
+        robot_radius=0.1,
+        grid=base.grid,
+    )
+    free = build_free_space(instance)
+    assert free.raster is not None
+    pts = np.asarray(instance.terminals, dtype=float)
+    assert_same_f(terminal_distances(free, pts).distances, brute_force_f(free, pts))
 
 
 @pytest.mark.parametrize(("seed", "radius"), GRID_CASES)

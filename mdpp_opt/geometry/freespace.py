@@ -58,6 +58,9 @@ class FreeSpace:
         the rest of free space. Free space there is several wedges, so a shortest path may bend
         from one into another whatever the turn of each ring; pinches are graph nodes without
         the tangency filter.
+    raster
+        For a map from an occupancy grid, the grid's blocked cells (see :class:`Raster`);
+        ``None`` otherwise.
     """
 
     region: BaseGeometry
@@ -67,6 +70,36 @@ class FreeSpace:
     corner_prev: np.ndarray
     corner_next: np.ndarray
     pinches: np.ndarray = field(default_factory=lambda: np.empty((0, 2)))
+    raster: Raster | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class Raster:
+    """Cells whose interiors lie outside free space: a conservative picture of the obstacles.
+
+    Free space of a grid map lies inside the free cells (:mod:`mdpp_opt.geometry.grid` only
+    ever shrinks it), and extra obstacles or a boundary only cut more away, so a point inside
+    a blocked cell, farther than the tolerance from its sides, is outside free space. The
+    converse does not hold: a free cell may still be outside free space.
+
+    Attributes
+    ----------
+    blocked
+        ``(rows, cols)`` bool, read-only: True for a cell whose interior is not free.
+    transform
+        ``(2, 3)`` affine map from map-frame ``(x, y, 1)`` to fractional cell coordinates
+        ``(row, col)``: cell ``(r, c)`` covers ``[r, r + 1) x [c, c + 1)``.
+    cell
+        Side of a cell in map units (what a unit of the cell coordinates is).
+    """
+
+    blocked: np.ndarray
+    transform: np.ndarray
+    cell: float
+
+    def __post_init__(self) -> None:
+        self.blocked.flags.writeable = False
+        self.transform.flags.writeable = False
 
 
 def map_extent(instance: Instance) -> float:
@@ -108,14 +141,15 @@ def build_free_space(instance: Instance) -> FreeSpace:
     pieces = [_inflate(poly, radius) for poly in obstacles] if radius > 0 else obstacles
     _check_widths(pieces, radius, tolerance)
     blocked = shapely.unary_union(pieces)
+    grid_region, raster = _grid_region(instance) if instance.grid is not None else (None, None)
     if instance.boundary is not None:
         workspace = shapely.Polygon(instance.boundary)
         if radius > 0:
             workspace = workspace.difference(_thicken_ring(instance.boundary, radius))
-        if instance.grid is not None:
-            workspace = shapely.intersection(workspace, _grid_region(instance))
-    elif instance.grid is not None:
-        workspace = _grid_region(instance)
+        if grid_region is not None:
+            workspace = shapely.intersection(workspace, grid_region)
+    elif grid_region is not None:
+        workspace = grid_region
     else:
         workspace = _enclosing_box(instance, extent, radius)
     region = shapely.normalize(workspace.difference(blocked))
@@ -124,7 +158,7 @@ def build_free_space(instance: Instance) -> FreeSpace:
     shapely.prepare(tester)
     _check_terminals(instance, obstacles, tester, tolerance)
     corners, prev, nxt, pinches = _reflex_corners(region, tolerance)
-    return FreeSpace(region, tolerance, tester, corners, prev, nxt, pinches)
+    return FreeSpace(region, tolerance, tester, corners, prev, nxt, pinches, raster)
 
 
 _BUILT: dict[int, tuple[weakref.ref[Instance], FreeSpace]] = {}
@@ -294,21 +328,29 @@ def _corner_fans(pts: np.ndarray, unit_normal: np.ndarray, radius: float) -> np.
     return np.concatenate(fans) if fans else np.empty(0, dtype=object)
 
 
-def _grid_region(instance: Instance) -> BaseGeometry:
+def _grid_region(instance: Instance) -> tuple[BaseGeometry, Raster]:
     """The free space of the instance's occupancy grid, its terminals checked against the cells
-    (see :mod:`mdpp_opt.geometry.grid`)."""
+    (see :mod:`mdpp_opt.geometry.grid`), and the grid's blocked cells as a :class:`Raster`."""
     from mdpp_opt.geometry.grid import grid_free_space
 
-    assert instance.grid is not None
+    grid = instance.grid
+    assert grid is not None
     labels = tuple(instance.terminal_label(i) for i in range(len(instance.terminals)))
     extracted = grid_free_space(
-        instance.grid,
+        grid,
         instance.robot_radius,
         instance.unknown_free,
         np.asarray(instance.terminals, dtype=float),
         labels,
     )
-    return extracted.region
+    # ``blocked`` is padded by one cell on every side: padded cell (r, c) is lattice cell
+    # (r - 1, c - 1), and the lattice coordinates are affine in the map frame.
+    origin = np.array(grid.to_lattice(0.0, 0.0), dtype=float)
+    along_x = np.array(grid.to_lattice(1.0, 0.0), dtype=float) - origin
+    along_y = np.array(grid.to_lattice(0.0, 1.0), dtype=float) - origin
+    transform = np.column_stack([along_x, along_y, origin + 1.0])
+    raster = Raster(extracted.blocked, transform, grid.resolution)
+    return extracted.region, raster
 
 
 def _enclosing_box(instance: Instance, extent: float, radius: float) -> shapely.Polygon:

@@ -9,16 +9,25 @@ can be part of a shortest path, so the others are never tested.
 
 Candidates pass three filters, cheapest first, all vectorised with numpy:
 
-1. *tangency* at each corner end (a few multiplications per pair);
-2. *occluders* (:class:`_Occluders`): each node knows a few polylines of free space's outline
-   near it, each with the arc of directions it covers and the distance of its farthest vertex.
-   A segment whose direction lies strictly inside such an arc and that reaches beyond the
-   farthest vertex must pass through an obstacle, so it is blocked without any geometry test.
-   The polylines are the convex hulls of the nearest holes (a merged obstacle is seen under the
-   arc of its hull) and *chains* of consecutive ring vertices among the node's nearest
-   vertices, on any ring: on a map from an occupancy grid the free region is one polygon whose
-   exterior ring carries most walls, and chains let those walls occlude too. This rejects most
-   of the blocked candidates of a dense field and of a map;
+1. *tangency* at each corner end: a sufficient test for splitting (the direction lies well
+   inside the corner's wedge or its opposite) on dense blocks, the exact cross-product test on
+   the few pairs left;
+2. a cheap proof that a segment is blocked, one of two kinds:
+
+   - on a map from an occupancy grid, the *raster* (:class:`_Raster`): points sampled along
+     the segment in rounds (spread evenly, and a few cells from each end), one of them deep
+     inside a blocked cell proves it blocked, since free space lies inside the free cells;
+   - otherwise the *occluders* (:class:`_Occluders`): each node knows a few polylines of free
+     space's outline near it, each with the arc of directions it covers and the distance of
+     its farthest vertex. A segment whose direction lies strictly inside such an arc and that
+     reaches beyond the farthest vertex must pass through an obstacle. The polylines are the
+     convex hulls of the nearest holes (a merged obstacle is seen under the arc of its hull)
+     and *chains* of consecutive ring vertices among the node's nearest vertices, on any ring,
+     so an exterior ring with many walls occludes too;
+
+   either rejects most of the blocked candidates (``freiburg_intel`` at radius 0.2: the raster
+   98%, the occluders 95%, holes alone 36%), the raster for less than the occluders cost to
+   build;
 3. the exact test for the rest (:class:`_Walls`): the ring edges of the free region grown by the
    tolerance, binned in a uniform grid; a segment is blocked iff it meets one of them. Pieces
    are tested from both ends inwards, so a blocked segment stops at its first wall.
@@ -65,6 +74,19 @@ CHAIN_LENGTH = 16
 
 OCCLUDER_ROWS = 200_000
 """(occluder, vertex) rows whose arcs are computed at once (bounds the working memory)."""
+
+RASTER_SPREAD = 4
+"""Points per round sampled evenly along each candidate in the raster test."""
+
+RASTER_ROUNDS = 8
+"""Rounds of evenly spread points in the raster test (each shifted along the segment)."""
+
+RASTER_END_CELLS = (1.0, 1.6, 2.5, 4.0, 6.0, 9.0, 13.5, 20.0)
+"""Distances from each end, in cells, sampled two by two between the first spread rounds: a
+blocked tangent segment most often meets its wall a few cells from one of its ends."""
+
+RASTER_MARGIN = 1e-3
+"""Fraction of a cell by which a point must lie inside a blocked cell to count as blocked."""
 
 ANGLE_MARGIN = 1e-8
 """Radians by which a direction must lie inside an occluder's arc to count as blocked by it."""
@@ -128,7 +150,10 @@ def build_visibility_graph(free: FreeSpace, terminals: np.ndarray) -> Visibility
         np.hypot(*(free.corner_prev - corners).T), np.hypot(*(free.corner_next - corners).T)
     )
     slack = np.maximum(TANGENT_TOLERANCE, free.tolerance / np.maximum(shortest, free.tolerance))
-    occluders = _Occluders.build(free, nodes)
+    # On a map from an occupancy grid, sampling its blocked cells rejects blocked candidates
+    # for less than building the occluders costs; elsewhere the occluders do.
+    raster = _Raster.build(free, nodes)
+    prefilter = raster if raster is not None else _Occluders.build(free, nodes)
     walls = _Walls.build(free)
     rows: list[np.ndarray] = []
     cols: list[np.ndarray] = []
@@ -138,7 +163,7 @@ def build_visibility_graph(free: FreeSpace, terminals: np.ndarray) -> Visibility
         last = min(total, first + block_rows)
         i, j = _tangent_pairs(nodes, n, to_prev, to_next, slack, first, last)
         stats["tangent"] += len(i)
-        keep = ~occluders.blocked(nodes, i, j)
+        keep = ~prefilter.blocked(nodes, i, j)
         i, j = i[keep], j[keep]
         stats["exact_tests"] += len(i)
         visible = ~walls.crossed(nodes[i], nodes[j])
@@ -267,6 +292,95 @@ def _splits(
     # keeps the pair. The L1 norm stands in for |d| (within a factor 1.41, no square root).
     limit = slack * (np.abs(dx) + np.abs(dy))
     return ((cu > limit) & (cw < -limit)) | ((cu < -limit) & (cw > limit))
+
+
+@dataclass(frozen=True, eq=False)
+class _Raster:
+    """The blocked cells of a grid map, sampled along candidates to prove them blocked.
+
+    A point of a segment that lies inside a blocked cell, more than the tolerance from the
+    cell's sides, lies outside free space grown by the tolerance (see
+    :class:`~mdpp_opt.geometry.freespace.Raster`), so the segment is not free. Points are
+    sampled in rounds, and a candidate leaves at its first blocked point: evenly spread points
+    (each round shifted by the golden ratio) find thick walls anywhere, points a few cells from
+    each end find the thin walls near the corners. Both ends of every candidate are nodes,
+    which lie in the grid, so every point sampled between them does too.
+
+    Attributes
+    ----------
+    cells
+        ``(N, 2)`` fractional cell coordinates (row, column) of the nodes.
+    flat
+        The raster's blocked cells, flattened row by row.
+    columns
+        Cells per row.
+    inside
+        A point counts when both its fractional offsets lie within ``inside`` of the cell's
+        middle (half a cell less the margin).
+    """
+
+    cells: np.ndarray
+    flat: np.ndarray
+    columns: int
+    inside: float
+
+    @classmethod
+    def build(cls, free: FreeSpace, nodes: np.ndarray) -> _Raster | None:
+        """The raster test of ``free``, or ``None`` without a raster (or with a node off it)."""
+        raster = free.raster
+        if raster is None:
+            return None
+        cells = nodes @ raster.transform[:, :2].T + raster.transform[:, 2]
+        rows, columns = raster.blocked.shape
+        if len(cells) and not (
+            (cells >= 0).all() and (cells[:, 0] < rows).all() and (cells[:, 1] < columns).all()
+        ):
+            return None
+        # The margin covers the tolerance (free space is tested grown by it) and rounding.
+        margin = RASTER_MARGIN + 4 * free.tolerance / raster.cell
+        return cls(cells, raster.blocked.ravel(), columns, 0.5 - margin)
+
+    def blocked(self, nodes: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+        """Pairs ``(i, j)`` proven blocked by a sampled point (others: unknown)."""
+        del nodes  # the cell coordinates stand in for them
+        hit = np.zeros(len(i), dtype=bool)
+        start = self.cells[i]
+        step = self.cells[j] - start
+        length = np.maximum(np.hypot(step[:, 0], step[:, 1]), 1e-300)
+        alive = np.arange(len(i))
+        pairs = len(RASTER_END_CELLS) // 2
+        for spread in range(RASTER_ROUNDS):
+            shift = (0.5 + spread * 0.6180339887498949) % 1.0
+            even = (np.arange(RASTER_SPREAD) + shift)[None, :] / RASTER_SPREAD
+            alive = self._drop_blocked(alive, hit, start, step, even)
+            if spread < pairs and len(alive):
+                # Two distances from each end (the middle, for a shorter segment).
+                near = np.asarray(RASTER_END_CELLS[2 * spread : 2 * spread + 2])[None, :]
+                t = np.minimum(near / length[alive, None], 0.5)
+                alive = self._drop_blocked(alive, hit, start, step, np.hstack([t, 1 - t]))
+        return hit
+
+    def _drop_blocked(
+        self,
+        alive: np.ndarray,
+        hit: np.ndarray,
+        start: np.ndarray,
+        step: np.ndarray,
+        t: np.ndarray,
+    ) -> np.ndarray:
+        """Mark in ``hit`` the ``alive`` segments with a point ``start + t * step`` well inside
+        a blocked cell (``t``: one row per alive segment, or one row for all); return the
+        others."""
+        if len(alive) == 0:
+            return alive
+        r = start[alive, 0, None] + step[alive, 0, None] * t
+        c = start[alive, 1, None] + step[alive, 1, None] * t
+        row, column = np.floor(r), np.floor(c)
+        inside = (np.abs(r - row - 0.5) < self.inside) & (np.abs(c - column - 0.5) < self.inside)
+        cell = row.astype(np.intp) * self.columns + column.astype(np.intp)
+        found = (self.flat[cell] & inside).any(axis=1)
+        hit[alive[found]] = True
+        return alive[~found]
 
 
 @dataclass(frozen=True, eq=False)
