@@ -79,8 +79,9 @@ class Raster:
 
     Free space of a grid map lies inside the free cells (:mod:`mdpp_opt.geometry.grid` only
     ever shrinks it), and extra obstacles or a boundary only cut more away, so a point inside
-    a blocked cell, farther than the tolerance from its sides, is outside free space. The
-    converse does not hold: a free cell may still be outside free space.
+    a blocked cell, farther than the tolerance from its sides, is outside free space grown by
+    the tolerance: a segment through it is blocked. The converse does not hold: a free cell
+    may still be outside free space.
 
     Attributes
     ----------

@@ -57,23 +57,27 @@ BLOCK_PAIRS = 500_000
 TANGENT_PAIRS = 50_000
 """Node pairs whose tangency is tested in one dense step (small enough to stay in cache)."""
 
-OCCLUDERS_PER_NODE = 32
-"""How many nearby merged obstacles each node uses to reject blocked candidates cheaply."""
-
-NEAREST_VERTICES = 96
-"""Obstacle vertices looked up around each node to find its nearest obstacles."""
-
 WALL_CELLS_PER_EDGE = 2.0
 """Grid cells per free-space edge in the exact segment test (few edges per cell)."""
 
+NEAREST_VERTICES = 96
+"""Outline vertices looked up around each node: the holes they belong to, and the chains among
+the nearest of them, are the node's occluders."""
+
+OCCLUDERS_PER_NODE = 32
+"""Holes each node uses as occluders, at most (the nearest)."""
+
 CHAIN_VERTICES = 64
-"""Ring vertices looked up around each node to make its chain occluders."""
+"""How many of the nearest vertices make a node's chain occluders."""
 
 CHAIN_LENGTH = 16
 """Vertices of one chain occluder, at most (a long chain's farthest vertex is far)."""
 
 OCCLUDER_ROWS = 200_000
 """(occluder, vertex) rows whose arcs are computed at once (bounds the working memory)."""
+
+ANGLE_MARGIN = 1e-8
+"""Radians by which a direction must lie inside an occluder's arc to count as blocked by it."""
 
 RASTER_SPREAD = 4
 """Points per round sampled evenly along each candidate in the raster test."""
@@ -87,9 +91,6 @@ blocked tangent segment most often meets its wall a few cells from one of its en
 
 RASTER_MARGIN = 1e-3
 """Fraction of a cell by which a point must lie inside a blocked cell to count as blocked."""
-
-ANGLE_MARGIN = 1e-8
-"""Radians by which a direction must lie inside an occluder's arc to count as blocked by it."""
 
 
 @dataclass(frozen=True, eq=False)
