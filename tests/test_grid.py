@@ -289,3 +289,27 @@ def test_terminals_anywhere_clear_give_a_clear_plan_or_a_named_refusal(
         assert clearance(shapely.LineString(path), squares) >= radius - TOL
     for point in points:
         assert clearance(shapely.Point(point), squares) >= radius - TOL
+
+
+def test_patched_terminals_get_the_same_distances_with_and_without_the_raster() -> None:
+    # Cells of 0.5 m, radius 0.2: terminals 0.25 from two walls sit in cells the grid's
+    # inflation blocks; their exact patches reach into those cells, which the visibility
+    # graph's raster test must therefore not count as blocked.
+    from dataclasses import replace
+
+    from mdpp_opt.geometry.distances import terminal_distances
+
+    rows = ["##########"] + ["#........#"] * 6 + ["##########"]
+    grid = grid_from_rows(rows, resolution=0.5)
+    corners = [(0.75, 0.75), (4.25, 3.25), (0.75, 3.25), (4.25, 0.75)]
+    instance = map_instance(grid, (2.5, 2.0), (2.5, 2.0), corners, robot_radius=0.2)
+    free = build_free_space(instance)
+    assert free.raster is not None
+    points = np.asarray(instance.terminals, dtype=float)
+    fast = terminal_distances(free, points).distances
+    plain = terminal_distances(replace(free, raster=None), points).distances
+    np.testing.assert_allclose(fast, plain, rtol=1e-12)
+    assert np.isfinite(fast).all()
+    # Corner to corner along the wall: 3.5 m straight, but the cells along the wall are
+    # blocked for the robot outside the patches (the grid's caution), so a little more.
+    assert 3.5 < fast[1, 4] < 3.5 + 0.1

@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -87,6 +88,11 @@ class GridFreeSpace:
         The unsimplified free region along the cell edges, same components.
     stats
         Counts and time of the extraction.
+    blocked
+        Padded ``(rows + 2, cols + 2)`` mask of cells no point of ``region`` lies inside: the
+        cells blocked for the robot, except those under a terminal's exact patch. The
+        visibility graph's raster test relies on it (a segment through such a cell's interior
+        is blocked).
     """
 
     region: BaseGeometry
@@ -209,7 +215,7 @@ def grid_free_space(
         seconds=time.perf_counter() - started,
         repaired=repaired,
     )
-    return GridFreeSpace(region, exact, stats, blocked)
+    return GridFreeSpace(region, exact, stats, _outside_region(blocked, patches.values()))
 
 
 def reachable_cells(
@@ -396,6 +402,17 @@ def _terminal_patch(
         if isinstance(piece, shapely.Polygon) and piece.covers(at):
             return piece
     return None
+
+
+def _outside_region(blocked: np.ndarray, patches: Iterable[BaseGeometry]) -> np.ndarray:
+    """``blocked`` without the cells a patch may reach into (their bounding boxes)."""
+    outside = blocked.copy()
+    for patch in patches:
+        x0, y0, x1, y1 = patch.bounds
+        i0, i1 = max(math.floor(-y1), 0), math.ceil(-y0)
+        j0, j1 = max(math.floor(x0), 0), math.ceil(x1)
+        outside[i0:i1, j0:j1] = False
+    return outside
 
 
 def _labels_under(patch: BaseGeometry, component: np.ndarray) -> set[int]:
