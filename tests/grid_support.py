@@ -85,5 +85,12 @@ def clearance(geometry: shapely.Geometry, squares: np.ndarray) -> float:
 
 
 def overlap_area(geometry: shapely.Geometry, squares: np.ndarray) -> float:
-    """Area ``geometry`` shares with the squares' interiors."""
-    return float(np.sum(shapely.area(shapely.intersection(geometry, squares))))
+    """Area ``geometry`` shares with the squares' interiors (shrunk by 1e-7 of their side).
+
+    The shrink keeps GEOS's overlay robust: a free-space edge running along a cell's edge in a
+    rotated frame is collinear with it only up to rounding, and GEOS then sometimes returns the
+    whole cell as the intersection although the cell's centre lies outside the geometry.
+    """
+    side = float(np.sqrt(np.max(shapely.area(squares)))) if len(squares) else 0.0
+    inner = shapely.buffer(squares, -1e-7 * side, join_style="mitre")
+    return float(np.sum(shapely.area(shapely.intersection(geometry, inner))))
