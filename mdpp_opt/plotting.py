@@ -340,14 +340,15 @@ def _draw_outline(ax: object, instance: Instance, region: object) -> None:
         if instance.boundary is not None:
             workspace = workspace.intersection(shapely.Polygon(instance.boundary))
         blocked = workspace.difference(region)
-        shapes = [g for g in getattr(blocked, "geoms", [blocked]) if isinstance(g, shapely.Polygon)]
         alpha = 0.45
     elif instance.boundary is not None:
         blocked = shapely.Polygon(instance.boundary).difference(region)
-        shapes = [g for g in getattr(blocked, "geoms", [blocked]) if isinstance(g, shapely.Polygon)]
     else:
         pieces = [g for g in getattr(region, "geoms", [region]) if isinstance(g, shapely.Polygon)]
-        shapes = [shapely.Polygon(hole) for piece in pieces for hole in piece.interiors]
+        blocked = shapely.MultiPolygon(
+            [shapely.Polygon(hole) for piece in pieces for hole in piece.interiors]
+        )
+    shapes = [g for g in getattr(blocked, "geoms", [blocked]) if isinstance(g, shapely.Polygon)]
     for shape in shapes:
         if shape.is_empty:
             continue

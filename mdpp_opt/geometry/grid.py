@@ -378,12 +378,8 @@ def _terminal_patch(
 
     reach = math.ceil(radius_cells) + 2
     r0, c0 = math.floor(point[0]), math.floor(point[1])
-    i0, i1 = max(r0 - reach, 0), min(r0 + reach + 1, raw_blocked.shape[0])
-    j0, j1 = max(c0 - reach, 0), min(c0 + reach + 1, raw_blocked.shape[1])
-    ii, jj = np.nonzero(raw_blocked[i0:i1, j0:j1])
-    ii, jj = ii + i0, jj + j0
-    squares = shapely.box(jj, -(ii + 1.0), jj + 1.0, -ii.astype(float))
-    merged = shapely.union_all(squares)
+    ii, jj = _cells_in(raw_blocked, r0 - reach, r0 + reach + 1, c0 - reach, c0 + reach + 1)
+    merged = shapely.union_all(_squares(ii, jj))
     inflated = shapely.union_all(
         [
             inflate_polygon(part, radius_cells)
@@ -408,23 +404,34 @@ def _outside_region(blocked: np.ndarray, patches: Iterable[BaseGeometry]) -> np.
     """``blocked`` without the cells a patch may reach into (their bounding boxes)."""
     outside = blocked.copy()
     for patch in patches:
-        x0, y0, x1, y1 = patch.bounds
-        i0, i1 = max(math.floor(-y1), 0), math.ceil(-y0)
-        j0, j1 = max(math.floor(x0), 0), math.ceil(x1)
-        outside[i0:i1, j0:j1] = False
+        i0, i1, j0, j1 = _cell_range(patch)
+        outside[max(i0, 0) : i1, max(j0, 0) : j1] = False
     return outside
 
 
 def _labels_under(patch: BaseGeometry, component: np.ndarray) -> set[int]:
     """Components of the free cells the patch overlaps (planar lattice coordinates)."""
-    x0, y0, x1, y1 = patch.bounds
-    i0, i1 = max(math.floor(-y1), 0), min(math.ceil(-y0), component.shape[0])
-    j0, j1 = max(math.floor(x0), 0), min(math.ceil(x1), component.shape[1])
-    ii, jj = np.nonzero(component[i0:i1, j0:j1])
-    ii, jj = ii + i0, jj + j0
-    squares = shapely.box(jj, -(ii + 1.0), jj + 1.0, -ii.astype(float))
-    overlap = shapely.area(shapely.intersection(patch, squares)) > 1e-9
+    ii, jj = _cells_in(component, *_cell_range(patch))
+    overlap = shapely.area(shapely.intersection(patch, _squares(ii, jj))) > 1e-9
     return {int(v) for v in component[ii[overlap], jj[overlap]]}
+
+
+def _cell_range(geometry: BaseGeometry) -> tuple[int, int, int, int]:
+    """Rows ``i0:i1`` and columns ``j0:j1`` of the cells under a planar lattice geometry."""
+    x0, y0, x1, y1 = geometry.bounds
+    return math.floor(-y1), math.ceil(-y0), math.floor(x0), math.ceil(x1)
+
+
+def _cells_in(mask: np.ndarray, i0: int, i1: int, j0: int, j1: int) -> tuple[np.ndarray, ...]:
+    """Row and column indices of the set cells of ``mask`` in a window (clipped to it)."""
+    i0, j0 = max(i0, 0), max(j0, 0)
+    ii, jj = np.nonzero(mask[i0:i1, j0:j1])
+    return ii + i0, jj + j0
+
+
+def _squares(ii: np.ndarray, jj: np.ndarray) -> np.ndarray:
+    """Cells ``(ii, jj)`` as unit squares in planar lattice coordinates ``(j, -i)``."""
+    return shapely.box(jj, -(ii + 1.0), jj + 1.0, -ii.astype(float))
 
 
 def _to_map_frame(grid: OccupancyGrid, geometry: BaseGeometry) -> BaseGeometry:
@@ -443,10 +450,7 @@ def _nearest_blocked(
     """Distance (metres) from ``point`` to the nearest raw blocked cell square, and its kind."""
     reach = math.ceil(robot_radius / grid.resolution) + 2
     r0, c0 = math.floor(point[0]), math.floor(point[1])
-    rs = slice(max(r0 - reach, 0), r0 + reach + 1)
-    cs = slice(max(c0 - reach, 0), c0 + reach + 1)
-    ii, jj = np.nonzero(raw_blocked[rs, cs])
-    ii, jj = ii + rs.start, jj + cs.start
+    ii, jj = _cells_in(raw_blocked, r0 - reach, r0 + reach + 1, c0 - reach, c0 + reach + 1)
     di = np.maximum(np.maximum(ii - point[0], point[0] - (ii + 1)), 0)
     dj = np.maximum(np.maximum(jj - point[1], point[1] - (jj + 1)), 0)
     dist = np.hypot(di, dj)
