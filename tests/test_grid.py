@@ -24,7 +24,7 @@ from mdpp_opt.geometry.grid import (
     simplify_rings,
     trace_rings,
 )
-from mdpp_opt.occupancy import FREE, OCCUPIED
+from mdpp_opt.occupancy import FREE, OCCUPIED, OccupancyGrid
 from mdpp_opt.solve import solve
 from tests.grid_support import (
     blocked_squares,
@@ -240,11 +240,7 @@ def test_every_plan_stays_clear_of_every_blocked_cell(
     cells = np.argwhere(reachable_cells(grid, radius))
     if len(cells) == 0:
         return
-    rng = np.random.default_rng(seed)
-    picked = cells[rng.integers(0, len(cells), tasks + 1)]
-    offset = rng.uniform(0.05, 0.95, (tasks + 1, 2))
-    x, y = grid.to_map(picked[:, 0] + offset[:, 0], picked[:, 1] + offset[:, 1])
-    points = [(float(a), float(b)) for a, b in zip(x, y, strict=True)]
+    points = points_in_cells(grid, cells, tasks + 1, seed, margin=0.05)
     instance = map_instance(grid, points[0], points[0], points[1:], robot_radius=radius)
     plan = solve(instance, solver="held-karp")
     path = np.asarray(plan.path, dtype=float)
@@ -272,11 +268,7 @@ def test_terminals_anywhere_clear_give_a_clear_plan_or_a_named_refusal(
     cells = np.argwhere(state == FREE)
     if len(cells) == 0:
         return
-    rng = np.random.default_rng(seed)
-    picked = cells[rng.integers(0, len(cells), tasks + 1)]
-    offset = rng.uniform(0.0, 1.0, (tasks + 1, 2))
-    x, y = grid.to_map(picked[:, 0] + offset[:, 0], picked[:, 1] + offset[:, 1])
-    points = [(float(a), float(b)) for a, b in zip(x, y, strict=True)]
+    points = points_in_cells(grid, cells, tasks + 1, seed, margin=0.0)
     instance = map_instance(grid, points[0], points[0], points[1:], robot_radius=radius)
     squares = blocked_squares(grid)
     try:
@@ -313,3 +305,15 @@ def test_patched_terminals_get_the_same_distances_with_and_without_the_raster() 
     # Corner to corner along the wall: 3.5 m straight, but the cells along the wall are
     # blocked for the robot outside the patches (the grid's caution), so a little more.
     assert 3.5 < fast[1, 4] < 3.5 + 0.1
+
+
+def points_in_cells(
+    grid: OccupancyGrid, cells: np.ndarray, count: int, seed: int, margin: float
+) -> list[tuple[float, float]]:
+    """``count`` map-frame points, each in a random one of ``cells``, ``margin`` cells or more
+    from its edges."""
+    rng = np.random.default_rng(seed)
+    picked = cells[rng.integers(0, len(cells), count)]
+    offset = rng.uniform(margin, 1.0 - margin, (count, 2))
+    x, y = grid.to_map(picked[:, 0] + offset[:, 0], picked[:, 1] + offset[:, 1])
+    return [(float(a), float(b)) for a, b in zip(x, y, strict=True)]
