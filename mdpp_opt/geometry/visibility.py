@@ -28,7 +28,7 @@ Candidates pass three filters, cheapest first, all vectorised with numpy:
    either rejects most of the blocked candidates (``freiburg_intel`` at radius 0.2: the raster
    98%, the occluders 95%, holes alone 36%), the raster for less than the occluders cost to
    build;
-3. the exact test for the rest (:class:`_Walls`): the ring edges of the free region grown by the
+3. the exact test for the rest (:class:`Walls`): the ring edges of the free region grown by the
    tolerance, binned in a uniform grid; a segment is blocked iff it meets one of them. Pieces
    are tested from both ends inwards, so a blocked segment stops at its first wall.
 
@@ -123,7 +123,9 @@ class VisibilityGraph:
         return np.arange(self.n_corners, len(self.nodes))
 
 
-def build_visibility_graph(free: FreeSpace, terminals: np.ndarray) -> VisibilityGraph:
+def build_visibility_graph(
+    free: FreeSpace, terminals: np.ndarray, *, between_terminals: bool = True
+) -> VisibilityGraph:
     """Test every candidate pair of nodes and keep the free, tangent ones.
 
     Parameters
@@ -132,6 +134,11 @@ def build_visibility_graph(free: FreeSpace, terminals: np.ndarray) -> Visibility
         The free space, with its reflex corners.
     terminals
         ``(k, 2)`` start, tasks and end.
+    between_terminals
+        Whether to test pairs of two terminals too. Without them the graph holds the corner
+        pairs and each terminal's corners only (``O(k n)`` pairs instead of ``O(k^2)``): what
+        the sparse distances need (:mod:`mdpp_opt.geometry.sparse_distances`), which decide
+        a pair of terminals only when it is asked for.
     """
     corners = free.corners
     n = len(corners)
@@ -155,13 +162,18 @@ def build_visibility_graph(free: FreeSpace, terminals: np.ndarray) -> Visibility
     # for less than building the occluders costs; elsewhere the occluders do.
     raster = _Raster.build(free, nodes)
     prefilter = raster if raster is not None else _Occluders.build(free, nodes)
-    walls = _Walls.build(free)
+    walls = Walls.build(free)
     rows: list[np.ndarray] = []
     cols: list[np.ndarray] = []
     stats = {"pairs": total * (total - 1) // 2, "tangent": 0, "exact_tests": 0}
     block_rows = max(1, BLOCK_PAIRS // max(total, 1))
-    for first in range(0, total, block_rows):
-        last = min(total, first + block_rows)
+    # Nodes are ordered corners, pinches, terminals and pairs run from a row to later nodes:
+    # rows over the corners and pinches alone leave out exactly the pairs of two terminals.
+    rows_end = total if between_terminals else n + len(free.pinches)
+    if not between_terminals:
+        stats["pairs"] = rows_end * (rows_end - 1) // 2 + rows_end * (total - rows_end)
+    for first in range(0, rows_end, block_rows):
+        last = min(rows_end, first + block_rows)
         i, j = _tangent_pairs(nodes, n, to_prev, to_next, slack, first, last)
         stats["tangent"] += len(i)
         keep = ~prefilter.blocked(nodes, i, j)
@@ -699,7 +711,7 @@ def _first_distinct(labels: np.ndarray, limit: int) -> np.ndarray:
 
 
 @dataclass(frozen=True, eq=False)
-class _Walls:
+class Walls:
     """The edges of the tolerance-grown free region, binned in a uniform grid.
 
     A segment between two points of free space leaves the grown region iff it meets one of its
@@ -736,7 +748,7 @@ class _Walls:
     busy: np.ndarray
 
     @classmethod
-    def build(cls, free: FreeSpace) -> _Walls:
+    def build(cls, free: FreeSpace) -> Walls:
         """Bin the ring edges of ``free.tester``, cut into pieces no longer than a cell, into
         the cells their bounding boxes overlap."""
         rings = [

@@ -12,7 +12,10 @@ no longer than the caller's deadline allows:
 ``tour``, ``pos``
     The cycle (``tour[q]`` is the node at position ``q``) and its inverse (``pos[v]``).
 ``d``
-    The symmetric ``(n, n)`` float costs.
+    The symmetric costs: an ``(n, n)`` float matrix, or the
+    :class:`~mdpp_opt.geometry.geodesic_kernel.Geodesics` of a task list too long for one
+    (each arc then computed on demand, exactly); :func:`_arc` reads either, and numba compiles
+    the kernel once for each.
 ``near``
     ``(n, m)`` candidate lists, nearest first, padded with ``-1``.
 ``fa``, ``fb``
@@ -33,8 +36,11 @@ from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
+from numba import njit, types
 from numba.core import config as numba_config
+from numba.extending import overload
+
+from mdpp_opt.geometry import geodesic_kernel
 
 
 def _writable(directory: Path) -> bool:
@@ -126,6 +132,20 @@ def workspace(n: int, m: int, depth: int) -> Workspace:
     )
 
 
+# -- the costs -------------------------------------------------------------------------------
+def _arc(d, a, b):
+    """The cost of arc ``a -> b``: ``d[a, b]`` for a matrix, else computed from the geodesics
+    (only ever called from compiled code, through the overload below)."""
+    return d[a, b] if isinstance(d, np.ndarray) else geodesic_kernel.arc(d, a, b)
+
+
+@overload(_arc, inline="always")
+def _arc_compiled(d, a, b):
+    if isinstance(d, types.Array):
+        return lambda d, a, b: d[a, b]
+    return lambda d, a, b: geodesic_kernel.arc(d, a, b)
+
+
 # -- the cycle -------------------------------------------------------------------------------
 @njit(cache=True)
 def _succ(tour, pos, v):
@@ -150,8 +170,8 @@ def cycle_length(d, tour):
     n = tour.shape[0]
     total = 0.0
     for q in range(n - 1):
-        total += d[tour[q], tour[q + 1]]
-    return total + d[tour[n - 1], tour[0]]
+        total += _arc(d, tour[q], tour[q + 1])
+    return total + _arc(d, tour[n - 1], tour[0])
 
 
 @njit(cache=True)
@@ -207,18 +227,18 @@ def _try_two_opt(d, near, tour, pos, fa, fb, a, work):
         b = _succ(tour, pos, a) if forward else _pred(tour, pos, a)
         if not _removable(a, b, fa, fb):
             continue
-        dab = d[a, b]
+        dab = _arc(d, a, b)
         for r in range(near.shape[1]):
             c = near[a, r]
             if c < 0:
                 break
-            dac = d[a, c]
+            dac = _arc(d, a, c)
             if dac >= dab - EPS:
                 break
             e = _succ(tour, pos, c) if forward else _pred(tour, pos, c)
             if c == b or e == a or not _removable(c, e, fa, fb):
                 continue
-            gain = dab + d[c, e] - dac - d[b, e]
+            gain = dab + _arc(d, c, e) - dac - _arc(d, b, e)
             if gain > EPS:
                 # forward: a->b, c->e become a-c, b-e; backward: b->a, e->c likewise.
                 if forward:
@@ -262,7 +282,7 @@ def _try_or_opt(d, near, tour, pos, fa, fb, a, work):
             nx = _succ(tour, pos, s2)
             if not (_removable(p, s1, fa, fb) and _removable(s2, nx, fa, fb)):
                 continue
-            removal = d[p, s1] + d[s2, nx] - d[p, nx]
+            removal = _arc(d, p, s1) + _arc(d, s2, nx) - _arc(d, p, nx)
             if removal <= EPS:
                 continue
             first = pos[s1]
@@ -270,7 +290,7 @@ def _try_or_opt(d, near, tour, pos, fa, fb, a, work):
                 end_node, other = (s1, s2) if side == 0 else (s2, s1)
                 for r in range(near.shape[1]):
                     c = near[end_node, r]
-                    if c < 0 or d[end_node, c] >= removal - EPS:
+                    if c < 0 or _arc(d, end_node, c) >= removal - EPS:
                         break
                     if (pos[c] - first) % n < length:
                         continue  # inside the segment
@@ -285,10 +305,10 @@ def _try_or_opt(d, near, tour, pos, fa, fb, a, work):
                         if not _removable(x, y, fa, fb):
                             continue
                         if x == c:  # x - end_node ... other - y
-                            added = d[end_node, c] + d[other, y] - d[x, y]
+                            added = _arc(d, end_node, c) + _arc(d, other, y) - _arc(d, x, y)
                             near_x = end_node
                         else:  # x - other ... end_node - c
-                            added = d[x, other] + d[end_node, c] - d[x, y]
+                            added = _arc(d, x, other) + _arc(d, end_node, c) - _arc(d, x, y)
                             near_x = other
                         gain = removal - added
                         if gain > EPS:
@@ -310,7 +330,7 @@ def _chain_steps(d, near, tour, pos, fa, fb, t1, t2, gain, nadded, work, out_gai
         t3 = near[t2, r]
         if t3 < 0:
             break
-        g1 = gain - d[t2, t3]
+        g1 = gain - _arc(d, t2, t3)
         if g1 <= EPS:
             break
         if t3 == t1:
@@ -326,7 +346,7 @@ def _chain_steps(d, near, tour, pos, fa, fb, t1, t2, gain, nadded, work, out_gai
                 break
         if seen:
             continue
-        out_gain[count] = g1 + d[t3, t4]
+        out_gain[count] = g1 + _arc(d, t3, t4)
         out_t3[count] = t3
         out_t4[count] = t4
         count += 1
@@ -341,15 +361,15 @@ def _chain_from(d, near, tour, pos, fa, fb, t1, t2, t3, t4, depth_max, work):
     n = tour.shape[0]
     journal, journal_size = work.journal, work.journal_size
     journal_size[0] = 0
-    gain = d[t1, t2]
+    gain = _arc(d, t1, t2)
     nadded = 0
     touched = work.touched
     touched[0], touched[1] = t1, t2
     count = 2
     depth = 0
     while True:
-        gain += d[t3, t4] - d[t2, t3]
-        closed_gain = gain - d[t4, t1]
+        gain += _arc(d, t3, t4) - _arc(d, t2, t3)
+        closed_gain = gain - _arc(d, t4, t1)
         depth += 1
         if closed_gain > EPS or depth < depth_max:
             if _succ(tour, pos, t1) == t2:
@@ -402,7 +422,7 @@ def _try_chain(d, near, tour, pos, fa, fb, t1, depth, work):
         if not _removable(t1, t2, fa, fb):
             continue
         firsts = _chain_steps(
-            d, near, tour, pos, fa, fb, t1, t2, d[t1, t2], 0, work,
+            d, near, tour, pos, fa, fb, t1, t2, _arc(d, t1, t2), 0, work,
             work.first_gain, work.first_t3, work.first_t4,
         )  # fmt: skip
         gains = work.first_gain
@@ -478,7 +498,8 @@ def _kick(d, tour, pos, fa, fb, i, lb, lc, work):
     e = tour[(i + lb + lc + 1) % n]
     if not (_removable(a, b1, fa, fb) and _removable(b2, c1, fa, fb) and _removable(c2, e, fa, fb)):
         return np.nan
-    delta = d[a, c1] + d[c2, b1] + d[b2, e] - d[a, b1] - d[b2, c1] - d[c2, e]
+    added = _arc(d, a, c1) + _arc(d, c2, b1) + _arc(d, b2, e)
+    delta = added - _arc(d, a, b1) - _arc(d, b2, c1) - _arc(d, c2, e)
     scratch = work.scratch
     total = lb + lc
     for q in range(total):
@@ -525,57 +546,64 @@ def kicks(d, near, tour, pos, fa, fb, depth, work, draws, best, state):
     return better
 
 
-def _compile() -> None:
+def _compile(sparse: bool = False) -> None:
     """Compile every entry point (or load it from numba's cache) on a tiny problem, with the
     argument types the polish uses (a first compile takes about 15 s, a load from the cache
-    about 0.3 s)."""
+    about 0.3 s); ``sparse``: for costs given as geodesics rather than a matrix."""
     n = 9
     angles = 2 * np.pi * np.arange(n) / n
     points = np.column_stack([np.cos(angles), np.sin(angles)])
     d = np.sqrt(((points[:, None, :] - points[None, :, :]) ** 2).sum(axis=2))
     d.flags.writeable = False  # as Problem.cost is: numba compiles read-only arrays apart
     near = np.argsort(d + np.diag(np.full(n, np.inf)), axis=1)[:, :3].astype(np.int64)
+    costs = geodesic_kernel.open_floor(points) if sparse else d
     tour = (np.arange(n, dtype=np.int64) * 4) % n  # 0 4 8 3 7 ...: far from the circle
     pos = np.empty(n, dtype=np.int64)
     pos[tour] = np.arange(n)
     work = workspace(n, near.shape[1], 2)
     for v in range(n):
         push(work, v)
-    local_search(d, near, tour, pos, -1, -1, 2, work, 100)
-    state = np.full(2, cycle_length(d, tour))
+    local_search(costs, near, tour, pos, -1, -1, 2, work, 100)
+    state = np.full(2, cycle_length(costs, tour))
     draws = np.array([[0, 1, 2]], dtype=np.int64)
-    kicks(d, near, tour, pos, -1, -1, 2, work, draws, tour.copy(), state)
+    kicks(costs, near, tour, pos, -1, -1, 2, work, draws, tour.copy(), state)
 
 
-_compiled = threading.Event()
+class _Warm(NamedTuple):
+    done: threading.Event
+    threads: list[threading.Thread]
+    failures: list[BaseException]
+
+
+_warm = {kind: _Warm(threading.Event(), [], []) for kind in (False, True)}
 _warm_lock = threading.Lock()
-_warm_thread: list[threading.Thread] = []
-_warm_failure: list[BaseException] = []
 
 
-def warm_up() -> None:
+def warm_up(sparse: bool = False) -> None:
     """Start compiling (or loading) the kernel in a background thread; return at once.
 
-    Idempotent: later calls, and calls once it is ready, do nothing.
+    Idempotent: later calls, and calls once it is ready, do nothing. ``sparse``: the kernel
+    for geodesic costs (:mod:`mdpp_opt.geometry.geodesic_kernel`) instead of a matrix.
     """
+    warm = _warm[sparse]
     with _warm_lock:
-        if _warm_thread:
+        if warm.threads:
             return
 
         def work() -> None:
             try:
-                _compile()
+                _compile(sparse)
             except BaseException as exc:  # re-raised by ready() in the caller's thread
-                _warm_failure.append(exc)
+                warm.failures.append(exc)
             finally:
-                _compiled.set()
+                warm.done.set()
 
         thread = threading.Thread(target=work, name="mdpp-polish-compile", daemon=True)
-        _warm_thread.append(thread)
+        warm.threads.append(thread)
         thread.start()
 
 
-def ready(timeout: float | None = None) -> bool:
+def ready(timeout: float | None = None, sparse: bool = False) -> bool:
     """Whether the kernel is compiled, waiting up to ``timeout`` seconds (``None``: until it
     is); starts :func:`warm_up` if nobody has.
 
@@ -584,8 +612,9 @@ def ready(timeout: float | None = None) -> bool:
     BaseException
         Whatever the compile raised.
     """
-    warm_up()
-    done = _compiled.wait(timeout)
-    if done and _warm_failure:
-        raise _warm_failure[0]
+    warm_up(sparse)
+    warm = _warm[sparse]
+    done = warm.done.wait(timeout)
+    if done and warm.failures:
+        raise warm.failures[0]
     return done
