@@ -7,9 +7,12 @@ free space binned in a grid, and each terminal's clear radius. :func:`arc` answe
 of any pair from them, exactly as the dense F would: the straight segment when the two see
 each other, else the best route through a corner the second one sees.
 
-Everything here is a plain function of numpy arrays so that numba compiles it once
-(``cache=True``) and the route polish can call :func:`arc` from its own compiled loops
-(:mod:`mdpp_opt.ordering.polish_kernel`); the entry points release the GIL.
+The compiled code reads them packed into one flat float64 buffer (:func:`pack`; integers are
+exact in a float64 up to ``2^53``): a compiled function takes an array argument at the cost of
+a pointer, while a tuple of twenty arrays costs it a copy of all of them at every call, which
+made each length ten times slower than the lookup in a matrix. The route polish
+(:mod:`mdpp_opt.ordering.polish_kernel`) takes such a buffer where it would take the matrix.
+The entry points release the GIL.
 """
 
 from __future__ import annotations
@@ -54,8 +57,92 @@ class Geodesics(NamedTuple):
     """``(k, m)`` candidate lists (``-1`` padded), whose lengths are kept: :func:`arc` looks
     them up instead of computing them."""
     near_length: np.ndarray
-    convex: np.ndarray
-    """``(1,)`` ``1`` when free space is convex (every pair sees each other)."""
+    convex: bool
+    """Whether free space is convex (every pair sees each other)."""
+    rounding: int
+    """How lengths are rounded: ``0`` not, ``1`` TSPLIB ``EUC_2D`` (``nint``), ``2``
+    ``CEIL_2D`` (as :func:`mdpp_opt.ordering.metric.metric_cost`)."""
+
+
+# -- the packed layout: header slots, then the arrays one after another ----------------------
+K, N, M, CONVEX, ROUNDING, SLOTS, NX, NY, X0, Y0, CELL = range(11)
+(
+    XY,
+    CLEAR,
+    SEEN_START,
+    SEEN_CORNER,
+    SEEN_LENGTH,
+    REACH,
+    CORNER_DIST,
+    WALLS,
+    CELL_START,
+    MEMBERS,
+    NEAR,
+    NEAR_LENGTH,
+    CACHE_KEYS,
+    CACHE_VALUES,
+) = range(11, 25)
+HEADER = 25
+"""Header slots: the sizes and grid, then the offset of each array (the cache last, so a
+buffer with a cache is the one without it plus ``2 * slots`` at the end)."""
+
+_ARRAYS = (
+    (XY, "xy"),
+    (CLEAR, "clear"),
+    (SEEN_START, "seen_start"),
+    (SEEN_CORNER, "seen_corner"),
+    (SEEN_LENGTH, "seen_length"),
+    (REACH, "reach"),
+    (CORNER_DIST, "corner_dist"),
+    (WALLS, "walls"),
+    (CELL_START, "cell_start"),
+    (MEMBERS, "members"),
+    (NEAR, "near"),
+    (NEAR_LENGTH, "near_length"),
+)
+
+
+def pack(g: Geodesics, slots: int = 0) -> np.ndarray:
+    """``g`` as one flat float64 buffer, with an empty cache of ``slots`` computed lengths
+    (a power of two, or ``0`` for none).
+
+    The cache is direct-mapped, by pair ``lo * k + hi`` (``-1``: empty); it is written by
+    :func:`arc`, so a buffer with a cache belongs to one thread (each polish run packs its
+    own). It never changes a length, only how soon it is known.
+    """
+    if slots & (slots - 1):
+        raise ValueError(f"cache slots must be a power of two, got {slots}")
+    parts = [np.ravel(np.asarray(getattr(g, name), dtype=np.float64)) for _, name in _ARRAYS]
+    header = np.zeros(HEADER)
+    header[K], header[N], header[M] = len(g.xy), len(g.corner_dist), g.near.shape[1]
+    header[CONVEX], header[ROUNDING], header[SLOTS] = float(g.convex), g.rounding, slots
+    header[NX], header[NY] = g.grid_size
+    header[X0], header[Y0], header[CELL] = g.grid
+    offset = HEADER
+    for (slot, _), part in zip(_ARRAYS, parts, strict=True):
+        header[slot] = offset
+        offset += len(part)
+    header[CACHE_KEYS] = offset
+    header[CACHE_VALUES] = offset + slots
+    if g.reach.shape[0] == 0:
+        header[REACH] = -1.0
+    return np.concatenate([header, *parts, np.full(slots, -1.0), np.zeros(slots)])
+
+
+def with_cache(buffer: np.ndarray, slots: int) -> np.ndarray:
+    """A copy of a packed ``buffer`` (any cache dropped) with a new empty cache of ``slots``."""
+    if slots & (slots - 1):
+        raise ValueError(f"cache slots must be a power of two, got {slots}")
+    body = buffer[: int(buffer[CACHE_KEYS])]
+    out = np.concatenate([body, np.full(slots, -1.0), np.zeros(slots)])
+    out[SLOTS] = slots
+    out[CACHE_VALUES] = out[CACHE_KEYS] + slots
+    return out
+
+
+@njit(cache=True)
+def _at(G, field):
+    return int(G[field])
 
 
 @njit(cache=True)
@@ -92,24 +179,23 @@ def _cell_range(lo, hi, origin, cell, count):
 
 
 @njit(cache=True)
-def _piece_blocked(g, px, py, qx, qy):
-    x0, y0, cell = g.grid[0], g.grid[1], g.grid[2]
-    nx, ny = g.grid_size[0], g.grid_size[1]
-    ix0, ix1 = _cell_range(min(px, qx), max(px, qx), x0, cell, nx)
-    iy0, iy1 = _cell_range(min(py, qy), max(py, qy), y0, cell, ny)
-    walls = g.walls
+def _piece_blocked(G, px, py, qx, qy):
+    nx, ny = _at(G, NX), _at(G, NY)
+    ix0, ix1 = _cell_range(min(px, qx), max(px, qx), G[X0], G[CELL], nx)
+    iy0, iy1 = _cell_range(min(py, qy), max(py, qy), G[Y0], G[CELL], ny)
+    walls, cell_start, members = _at(G, WALLS), _at(G, CELL_START), _at(G, MEMBERS)
     for iy in range(iy0, iy1 + 1):
         for ix in range(ix0, ix1 + 1):
-            c = iy * nx + ix
-            for s in range(g.cell_start[c], g.cell_start[c + 1]):
-                w = g.members[s]
-                if _meets(px, py, qx, qy, walls[w, 0], walls[w, 1], walls[w, 2], walls[w, 3]):
+            c = cell_start + iy * nx + ix
+            for s in range(int(G[c]), int(G[c + 1])):
+                w = walls + 4 * int(G[members + s])
+                if _meets(px, py, qx, qy, G[w], G[w + 1], G[w + 2], G[w + 3]):
                     return True
     return False
 
 
 @njit(cache=True)
-def blocked(g, ax, ay, bx, by):
+def blocked(G, ax, ay, bx, by):
     """Whether the segment ``a b`` meets a wall: the exact test of
     :meth:`mdpp_opt.geometry.visibility.Walls.crossed`, one segment at a time.
 
@@ -117,126 +203,156 @@ def blocked(g, ax, ay, bx, by):
     inwards: a blocked segment usually meets its wall near one end.
     """
     ex, ey = bx - ax, by - ay
-    parts = max(1, math.ceil(math.hypot(ex, ey) / g.grid[2]))
+    parts = max(1, math.ceil(math.hypot(ex, ey) / G[CELL]))
     for rank in range(parts):
         k = rank // 2 if rank % 2 == 0 else parts - 1 - rank // 2
         f0 = k / parts
         f1 = (k + 1) / parts
-        if _piece_blocked(g, ax + f0 * ex, ay + f0 * ey, ax + f1 * ex, ay + f1 * ey):
+        if _piece_blocked(G, ax + f0 * ex, ay + f0 * ey, ax + f1 * ex, ay + f1 * ey):
             return True
     return False
 
 
 @njit(cache=True)
-def via_corners(g, i, j):
-    """Shortest length from terminal ``i`` to terminal ``j`` through at least one corner
-    (``inf`` when there is none): the last corner is one that ``j`` sees."""
+def _to_corner(G, i, c):
+    """The geodesic from terminal ``i`` to corner ``c``."""
+    if G[REACH] >= 0:
+        return G[_at(G, REACH) + i * _at(G, N) + c]
+    n, corner_dist = _at(G, N), _at(G, CORNER_DIST)
+    seen_corner, seen_length = _at(G, SEEN_CORNER), _at(G, SEEN_LENGTH)
+    first, last = int(G[_at(G, SEEN_START) + i]), int(G[_at(G, SEEN_START) + i + 1])
     best = math.inf
-    if g.reach.shape[0] > 0:
-        for t in range(g.seen_start[j], g.seen_start[j + 1]):
-            value = g.reach[i, g.seen_corner[t]] + g.seen_length[t]
-            if value < best:
-                best = value
-        return best
-    for s in range(g.seen_start[i], g.seen_start[i + 1]):
-        first = g.seen_length[s]
-        row = g.seen_corner[s]
-        for t in range(g.seen_start[j], g.seen_start[j + 1]):
-            value = first + g.corner_dist[row, g.seen_corner[t]] + g.seen_length[t]
-            if value < best:
-                best = value
+    for s in range(first, last):
+        value = G[seen_length + s] + G[corner_dist + int(G[seen_corner + s]) * n + c]
+        if value < best:
+            best = value
     return best
 
 
 @njit(cache=True)
-def geodesic(g, i, j):
-    """The length of the shortest free path between terminals ``i < j`` (not looked up)."""
-    ax, ay = g.xy[i, 0], g.xy[i, 1]
-    bx, by = g.xy[j, 0], g.xy[j, 1]
+def via_corners(G, i, j):
+    """Shortest length from terminal ``i`` to terminal ``j`` through at least one corner
+    (``inf`` when there is none): the last corner is one that ``j`` sees."""
+    seen_corner, seen_length = _at(G, SEEN_CORNER), _at(G, SEEN_LENGTH)
+    first, last = int(G[_at(G, SEEN_START) + j]), int(G[_at(G, SEEN_START) + j + 1])
+    best = math.inf
+    for t in range(first, last):
+        value = _to_corner(G, i, int(G[seen_corner + t])) + G[seen_length + t]
+        if value < best:
+            best = value
+    return best
+
+
+@njit(cache=True)
+def geodesic(G, i, j):
+    """The length of the shortest free path between terminals ``i < j`` (not looked up, not
+    rounded)."""
+    xy, clear = _at(G, XY), _at(G, CLEAR)
+    ax, ay = G[xy + 2 * i], G[xy + 2 * i + 1]
+    bx, by = G[xy + 2 * j], G[xy + 2 * j + 1]
     dx, dy = bx - ax, by - ay
     if dx == 0.0 and dy == 0.0:
         return 0.0
     e = math.hypot(dx, dy)
-    if e < g.clear[i] or e < g.clear[j] or g.convex[0] == 1:
+    if e < G[clear + i] or e < G[clear + j] or G[CONVEX] == 1.0:
         return e
-    best = via_corners(g, i, j)
+    best = via_corners(G, i, j)
     if best <= e:
         return best
-    if not blocked(g, ax, ay, bx, by):
+    if not blocked(G, ax, ay, bx, by):
         return e
     return best
 
 
+@njit(cache=True)
+def _computed(G, lo, hi):
+    """The length of pair ``lo < hi``: kept with the candidates, or computed and rounded."""
+    m, near, near_length = _at(G, M), _at(G, NEAR), _at(G, NEAR_LENGTH)
+    for r in range(m):
+        if G[near + lo * m + r] == hi:
+            return G[near_length + lo * m + r]
+    for r in range(m):
+        if G[near + hi * m + r] == lo:
+            return G[near_length + hi * m + r]
+    value = geodesic(G, lo, hi)
+    if G[ROUNDING] == 1.0:
+        return math.floor(value + 0.5)
+    if G[ROUNDING] == 2.0:
+        return math.ceil(value - 1e-9 * max(1.0, value))
+    return value
+
+
 @njit(cache=True, nogil=True)
-def arc(g, a, b):
-    """The geodesic between terminals ``a`` and ``b``: looked up when one is a candidate of
-    the other, else computed. Symmetric exactly (always computed from the lower index)."""
+def arc(G, a, b):
+    """The geodesic between terminals ``a`` and ``b``: from the cache, or looked up when one
+    is a candidate of the other, else computed. Symmetric exactly (always computed from the
+    lower index), and the same whatever the cache holds."""
     if a == b:
         return 0.0
     lo, hi = (a, b) if a < b else (b, a)
-    near = g.near
-    for r in range(near.shape[1]):
-        if near[lo, r] == hi:
-            return g.near_length[lo, r]
-    for r in range(near.shape[1]):
-        if near[hi, r] == lo:
-            return g.near_length[hi, r]
-    return geodesic(g, lo, hi)
+    slots = _at(G, SLOTS)
+    if slots == 0:
+        return _computed(G, lo, hi)
+    key = lo * _at(G, K) + hi
+    mixed = (key ^ (key >> 29)) * -7046029254386353131  # a multiplicative mix (wraps)
+    slot = (mixed ^ (mixed >> 32)) & (slots - 1)
+    keys = _at(G, CACHE_KEYS) + slot
+    if G[keys] == key:
+        return G[_at(G, CACHE_VALUES) + slot]
+    value = _computed(G, lo, hi)
+    G[keys] = key
+    G[_at(G, CACHE_VALUES) + slot] = value
+    return value
 
 
 @njit(cache=True, nogil=True)
-def arcs(g, rows, cols, out):
-    """``out[e] = arc(g, rows[e], cols[e])`` for every ``e``."""
+def arcs(G, rows, cols, out):
+    """``out[e] = arc(G, rows[e], cols[e])`` for every ``e``."""
     for e in range(rows.shape[0]):
-        out[e] = arc(g, rows[e], cols[e])
+        out[e] = arc(G, rows[e], cols[e])
 
 
 @njit(cache=True, nogil=True)
-def route_length(g, route):
+def route_length(G, route):
     """Sum of :func:`arc` along consecutive nodes of ``route``."""
     total = 0.0
     for q in range(route.shape[0] - 1):
-        total += arc(g, route[q], route[q + 1])
+        total += arc(G, route[q], route[q + 1])
     return total
 
 
 @njit(cache=True, nogil=True)
-def leg_corners(g, i, j):
+def leg_corners(G, i, j):
     """How the shortest path from ``i`` to ``j`` runs: ``(-2, -2)`` for coincident points,
-    ``(-1, -1)`` for the straight segment, else its first and last corner ``(a, b)``
-    (the corners between them follow the corner graph's shortest-path tree)."""
+    ``(-1, -1)`` for the straight segment, else its first and last corner ``(a, b)`` (the
+    corners between them follow the corner graph's shortest-path tree)."""
     lo, hi = (i, j) if i < j else (j, i)
-    ax, ay = g.xy[lo, 0], g.xy[lo, 1]
-    bx, by = g.xy[hi, 0], g.xy[hi, 1]
+    xy = _at(G, XY)
+    ax, ay = G[xy + 2 * lo], G[xy + 2 * lo + 1]
+    bx, by = G[xy + 2 * hi], G[xy + 2 * hi + 1]
     if ax == bx and ay == by:
         return -2, -2
-    if geodesic(g, lo, hi) == math.hypot(bx - ax, by - ay):
+    if geodesic(G, lo, hi) == math.hypot(bx - ax, by - ay):
         return -1, -1
+    n, corner_dist = _at(G, N), _at(G, CORNER_DIST)
+    seen_start, seen_corner = _at(G, SEEN_START), _at(G, SEEN_CORNER)
+    seen_length = _at(G, SEEN_LENGTH)
     # Through corners: the last corner is one j sees, the first one i sees.
     last, best = -1, math.inf
-    for t in range(g.seen_start[j], g.seen_start[j + 1]):
-        c = g.seen_corner[t]
-        value = _to_corner(g, i, c) + g.seen_length[t]
+    for t in range(int(G[seen_start + j]), int(G[seen_start + j + 1])):
+        c = int(G[seen_corner + t])
+        value = _to_corner(G, i, c) + G[seen_length + t]
         if value < best:
             best, last = value, c
+    if last < 0:
+        return -3, -3
     first, best = -1, math.inf
-    for s in range(g.seen_start[i], g.seen_start[i + 1]):
-        value = g.seen_length[s] + g.corner_dist[g.seen_corner[s], last]
+    for s in range(int(G[seen_start + i]), int(G[seen_start + i + 1])):
+        c = int(G[seen_corner + s])
+        value = G[seen_length + s] + G[corner_dist + c * n + last]
         if value < best:
-            best, first = value, g.seen_corner[s]
+            best, first = value, c
     return first, last
-
-
-@njit(cache=True)
-def _to_corner(g, i, c):
-    if g.reach.shape[0] > 0:
-        return g.reach[i, c]
-    best = math.inf
-    for s in range(g.seen_start[i], g.seen_start[i + 1]):
-        value = g.seen_length[s] + g.corner_dist[g.seen_corner[s], c]
-        if value < best:
-            best = value
-    return best
 
 
 @njit(cache=True, nogil=True)
@@ -256,28 +372,11 @@ def reach_table(seen_start, seen_corner, seen_length, corner_dist, out):
                     out[i, c] = value
 
 
-_FLOAT_FIELDS = frozenset(
-    {"xy", "clear", "seen_length", "reach", "corner_dist", "walls", "grid", "near_length"}
-)
-
-
-def geodesics(**arrays: np.ndarray) -> Geodesics:
-    """A :class:`Geodesics` of C-ordered, read-only float64 and int64 arrays: always the same
-    array types, so the compiled code is compiled (or loaded) once for all of them."""
-    fields = {}
-    for name in Geodesics._fields:
-        dtype = np.float64 if name in _FLOAT_FIELDS else np.int64
-        array = np.array(arrays[name], dtype=dtype, order="C", copy=True)
-        array.flags.writeable = False
-        fields[name] = array
-    return Geodesics(**fields)
-
-
-def open_floor(points: np.ndarray) -> Geodesics:
-    """The geodesics of ``points`` on an open floor (no wall, every pair in sight): the
-    smallest problem with the types of every real one, for compiling."""
+def open_floor(points: np.ndarray) -> np.ndarray:
+    """The packed geodesics of ``points`` on an open floor (no wall, every pair in sight),
+    with a small cache: the smallest problem with the types of every real one, for compiling."""
     k = len(points)
-    return geodesics(
+    floor = Geodesics(
         xy=points,
         clear=np.zeros(k),
         seen_start=np.zeros(k + 1),
@@ -292,5 +391,7 @@ def open_floor(points: np.ndarray) -> Geodesics:
         members=np.zeros(0),
         near=np.full((k, 1), -1),
         near_length=np.zeros((k, 1)),
-        convex=np.zeros(1),
+        convex=False,
+        rounding=0,
     )
+    return pack(floor, 16)

@@ -38,6 +38,8 @@ through both terminals' visible corners instead, slower but in ``O(k)`` memory."
 CORNER_BUDGET = 2 * 2**30
 """Bytes the corner-to-corner distances and paths may take (``12 n^2``); more is refused."""
 
+_ROUNDING = {"euclidean": 0, "EUC_2D": 1, "CEIL_2D": 2}
+
 CLEAR_MARGIN = 1e-9
 """Relative shrink of each terminal's clear radius, against rounding in the distance."""
 
@@ -55,7 +57,10 @@ class SparseDistances:
     labels
         Row names of F, as in the dense matrix.
     geodesics
-        The compiled arrays (:class:`~mdpp_opt.geometry.geodesic_kernel.Geodesics`).
+        The arrays (:class:`~mdpp_opt.geometry.geodesic_kernel.Geodesics`).
+    buffer
+        The same, packed for the compiled code (:func:`~mdpp_opt.geometry.geodesic_kernel.pack`),
+        without a cache: shared by every thread, never written.
     corners
         ``(n, 2)`` corner (and pinch point) coordinates.
     corner_predecessors
@@ -66,6 +71,7 @@ class SparseDistances:
 
     labels: tuple[str, ...]
     geodesics: kernel.Geodesics
+    buffer: np.ndarray
     corners: np.ndarray
     corner_predecessors: np.ndarray
     edges: int = 0
@@ -82,7 +88,7 @@ class SparseDistances:
     @property
     def cost(self) -> GeodesicCost:
         """F as a read-only, matrix-like view: ``cost[i, j]`` and ``cost[rows, cols]``."""
-        return GeodesicCost(self.geodesics)
+        return GeodesicCost(self.buffer)
 
     @property
     def candidates(self) -> np.ndarray:
@@ -92,12 +98,12 @@ class SparseDistances:
     def path(self, i: int, j: int) -> np.ndarray:
         """The shortest polyline from terminal ``i`` to terminal ``j``, as ``(m, 2)`` points."""
         a, b = self.terminals[i], self.terminals[j]
-        first, last = kernel.leg_corners(self.geodesics, int(i), int(j))
+        first, last = kernel.leg_corners(self.buffer, int(i), int(j))
         if first == -2:
             return np.array([a])
         if first == -1:
             return np.array([a, b])
-        if first < 0 or last < 0:
+        if first < 0:
             raise UnreachableError(f"{self.labels[j]} cannot be reached from {self.labels[i]}")
         tree = self._chains.get(first)
         if tree is None:
@@ -120,9 +126,9 @@ class GeodesicCost:
     ndim = 2
     dtype = np.dtype(np.float64)
 
-    def __init__(self, geodesics: kernel.Geodesics) -> None:
-        self.geodesics = geodesics
-        k = len(geodesics.xy)
+    def __init__(self, buffer: np.ndarray) -> None:
+        self.buffer = buffer
+        k = int(buffer[kernel.K])
         self.shape = (k, k)
 
     def __len__(self) -> int:
@@ -131,11 +137,11 @@ class GeodesicCost:
     def __getitem__(self, key: tuple[object, object]) -> float | np.ndarray:
         rows, cols = key
         if np.isscalar(rows) and np.isscalar(cols):
-            return float(kernel.arc(self.geodesics, int(rows), int(cols)))
+            return float(kernel.arc(self.buffer, int(rows), int(cols)))
         rows, cols = np.broadcast_arrays(np.asarray(rows), np.asarray(cols))
         out = np.empty(rows.shape)
         kernel.arcs(
-            self.geodesics,
+            self.buffer,
             np.ascontiguousarray(rows.ravel(), dtype=np.int64),
             np.ascontiguousarray(cols.ravel(), dtype=np.int64),
             out.reshape(-1),
@@ -144,7 +150,7 @@ class GeodesicCost:
 
     def route_length(self, route: np.ndarray) -> float:
         """The length of a node sequence."""
-        return float(kernel.route_length(self.geodesics, np.asarray(route, dtype=np.int64)))
+        return float(kernel.route_length(self.buffer, np.asarray(route, dtype=np.int64)))
 
 
 def sparse_distances(
@@ -168,7 +174,7 @@ def sparse_distances(
     free_done = time.perf_counter()
     terminals = np.asarray(instance.terminals, dtype=float)
     labels = tuple(instance.terminal_label(i) for i in range(len(terminals)))
-    distances = sparse_terminal_distances(free, terminals, labels, timings)
+    distances = sparse_terminal_distances(free, terminals, labels, timings, metric=instance.metric)
     if timings is not None:
         timings["graph"] += free_done - started
     _check_reachable(instance, distances)
@@ -181,6 +187,7 @@ def sparse_terminal_distances(
     labels: tuple[str, ...] | None = None,
     timings: dict[str, float] | None = None,
     neighbours: int = NEIGHBOURS,
+    metric: str = "euclidean",
 ) -> SparseDistances:
     """The sparse F over ``terminals`` in ``free`` (no reachability check).
 
@@ -197,6 +204,9 @@ def sparse_terminal_distances(
         ``"distances"`` (corner distances, the candidates) seconds.
     neighbours
         Candidates kept per terminal.
+    metric
+        How lengths are rounded (:func:`mdpp_opt.ordering.metric.metric_cost`): the costs of
+        a TSPLIB file are rounded per arc.
     """
     started = time.perf_counter()
     terminals = np.asarray(terminals, dtype=float).reshape(-1, 2)
@@ -246,14 +256,17 @@ def sparse_terminal_distances(
         "members": walls.members,
         "near": np.full((k, 0), -1),
         "near_length": np.zeros((k, 0)),
-        "convex": np.array([1 if convex else 0]),
+        "convex": convex,
+        "rounding": _ROUNDING[metric],
     }
-    near, near_length = nearest_by_geodesic(kernel.geodesics(**base), neighbours)
-    geodesics = kernel.geodesics(**{**base, "near": near, "near_length": near_length})
+    near, near_length = nearest_by_geodesic(kernel.Geodesics(**base), neighbours)
+    geodesics = kernel.Geodesics(**{**base, "near": near, "near_length": near_length})
     if timings is not None:
         timings["graph"] = graph_done - started
         timings["distances"] = time.perf_counter() - graph_done
-    return SparseDistances(labels, geodesics, corners, corner_pred, len(rows))
+    return SparseDistances(
+        labels, geodesics, kernel.pack(geodesics), corners, corner_pred, len(rows)
+    )
 
 
 def nearest_by_geodesic(geodesics: kernel.Geodesics, count: int) -> tuple[np.ndarray, np.ndarray]:
@@ -270,6 +283,7 @@ def nearest_by_geodesic(geodesics: kernel.Geodesics, count: int) -> tuple[np.nda
     """
     xy = geodesics.xy
     k = len(xy)
+    buffer = kernel.pack(geodesics)
     m = min(count, k - 1)
     if m <= 0:
         return np.full((k, 0), -1), np.zeros((k, 0))
@@ -281,7 +295,7 @@ def nearest_by_geodesic(geodesics: kernel.Geodesics, count: int) -> tuple[np.nda
     near = np.empty((k, m), dtype=np.int64)
     lengths = np.empty((k, m))
     rows = np.repeat(np.arange(k), probe).reshape(k, probe)
-    measured = _arcs(geodesics, rows, found)
+    measured = _arcs(buffer, rows, found)
     measured[found == rows] = np.inf  # not its own neighbour (coincident points may come first)
     pick = np.argsort(measured, axis=1, kind="stable")[:, :m]
     near[:] = np.take_along_axis(found, pick, axis=1)
@@ -292,16 +306,16 @@ def nearest_by_geodesic(geodesics: kernel.Geodesics, count: int) -> tuple[np.nda
     for i in recheck:
         ball = np.asarray(tree.query_ball_point(xy[i], lengths[i, -1]), dtype=np.int64)
         ball = ball[ball != i]
-        values = _arcs(geodesics, np.full(len(ball), i), ball)
+        values = _arcs(buffer, np.full(len(ball), i), ball)
         best = np.argsort(values, kind="stable")[:m]
         near[i], lengths[i] = ball[best], values[best]
     return near, lengths
 
 
-def _arcs(geodesics: kernel.Geodesics, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+def _arcs(buffer: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
     out = np.empty(rows.shape)
     kernel.arcs(
-        geodesics,
+        buffer,
         np.ascontiguousarray(rows.ravel(), dtype=np.int64),
         np.ascontiguousarray(cols.ravel(), dtype=np.int64),
         out.reshape(-1),

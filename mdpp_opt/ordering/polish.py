@@ -88,7 +88,7 @@ def polish(
     """
     stop = stop or Stop()
     original = tuple(int(v) for v in sequence)
-    d = np.ascontiguousarray(problem.cost)
+    d = problem.kernel_costs  # C-ordered matrix, or the geodesics of a long task list
     closed = len(original) > 1 and original[0] == original[-1]
     cycle = list(original[:-1]) if closed else list(original)
     n = len(cycle)
@@ -96,7 +96,8 @@ def polish(
         return original
     if sorted(cycle) != list(range(n)):
         raise ValueError("the route must visit every node of the matrix once")
-    if not kernel.ready(None if not stop.timed else stop.remaining()):
+    sparse = not isinstance(d, np.ndarray)
+    if not kernel.ready(None if not stop.timed else stop.remaining(), sparse=sparse):
         return original
     start, end = original[0], original[-1]
     fa, fb = (-1, -1) if closed else (end, start)  # the arc no move may remove
@@ -105,7 +106,7 @@ def polish(
     pos = np.empty(n, dtype=np.int64)
     pos[tour] = np.arange(n)
     work = kernel.workspace(n, near.shape[1], CHAIN_DEPTH)
-    original_length = _length(d, original)
+    original_length = problem.length(original)
 
     stopping = stop.expired
 
@@ -118,7 +119,7 @@ def polish(
             d, near, tour, pos, fa, fb, CHAIN_DEPTH, work, LOCAL_SEARCH_STEPS
         )
         if not done and stopping():
-            return _best_of(d, original, original_length, tour, start, end, closed)
+            return _best_of(problem, original, original_length, tour, start, end, closed)
     best = tour.copy()
     current = kernel.cycle_length(d, tour)
     state = np.array([current, current])
@@ -133,7 +134,7 @@ def polish(
             last_offer[0] = now
             offered[0] = state[1]
             route = _route(best.tolist(), start, end, closed)
-            on_improvement(route, _length(d, route))
+            on_improvement(route, problem.length(route))
 
     report()
     span = max(1, (n - 2) // 3 if n <= GLOBAL_KICK_MAX_NODES else min(KICK_SPAN, (n - 2) // 3))
@@ -152,12 +153,15 @@ def polish(
             batch = min(2 * batch, 1 << 16)
         elif took > 2 * BATCH_SECONDS:
             batch = max(1, batch // 2)
-    return _best_of(d, original, original_length, best, start, end, closed)
+    return _best_of(problem, original, original_length, best, start, end, closed)
 
 
-def _candidate_array(candidates: list[list[int]]) -> np.ndarray:
+def _candidate_array(candidates: list[list[int]] | np.ndarray) -> np.ndarray:
     """Candidate lists as an ``(n, m)`` array padded with ``-1``, without any node in its own
-    list (a move from a node to itself would report a gain it does not make)."""
+    list (a move from a node to itself would report a gain it does not make); an array (a
+    sparse problem's, built so) is taken as it is."""
+    if isinstance(candidates, np.ndarray):
+        return np.ascontiguousarray(candidates, dtype=np.int64)
     rows = [[int(c) for c in row if c != i] for i, row in enumerate(candidates)]
     width = max((len(row) for row in rows), default=0)
     near = np.full((len(rows), max(width, 1)), -1, dtype=np.int64)
@@ -185,7 +189,7 @@ class _KickDraws:
 
 
 def _best_of(
-    d: np.ndarray,
+    problem: Problem,
     original: tuple[int, ...],
     original_length: float,
     cycle: np.ndarray,
@@ -195,12 +199,7 @@ def _best_of(
 ) -> tuple[int, ...]:
     """The polished cycle as a route, unless it came out longer than ``original``."""
     route = _route(cycle.tolist(), start, end, closed)
-    return original if _length(d, route) > original_length else route
-
-
-def _length(matrix: np.ndarray, route: tuple[int, ...]) -> float:
-    seq = np.asarray(route, dtype=np.intp)
-    return float(matrix[seq[:-1], seq[1:]].sum())
+    return original if problem.length(route) > original_length else route
 
 
 def _route(cycle: list[int], start: int, end: int, closed: bool) -> tuple[int, ...]:

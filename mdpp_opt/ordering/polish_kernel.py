@@ -12,10 +12,9 @@ no longer than the caller's deadline allows:
 ``tour``, ``pos``
     The cycle (``tour[q]`` is the node at position ``q``) and its inverse (``pos[v]``).
 ``d``
-    The symmetric costs: an ``(n, n)`` float matrix, or the
-    :class:`~mdpp_opt.geometry.geodesic_kernel.Geodesics` of a task list too long for one
-    (each arc then computed on demand, exactly); :func:`_arc` reads either, and numba compiles
-    the kernel once for each.
+    The symmetric costs: an ``(n, n)`` float matrix, or the packed geodesics of a task list
+    too long for one (:func:`mdpp_opt.geometry.geodesic_kernel.pack`, each arc computed on
+    demand, exactly); :func:`_arc` reads either, and numba compiles the kernel once for each.
 ``near``
     ``(n, m)`` candidate lists, nearest first, padded with ``-1``.
 ``fa``, ``fb``
@@ -36,7 +35,7 @@ from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit, types
+from numba import njit
 from numba.core import config as numba_config
 from numba.extending import overload
 
@@ -134,14 +133,16 @@ def workspace(n: int, m: int, depth: int) -> Workspace:
 
 # -- the costs -------------------------------------------------------------------------------
 def _arc(d, a, b):
-    """The cost of arc ``a -> b``: ``d[a, b]`` for a matrix, else computed from the geodesics
-    (only ever called from compiled code, through the overload below)."""
-    return d[a, b] if isinstance(d, np.ndarray) else geodesic_kernel.arc(d, a, b)
+    """The cost of arc ``a -> b``: ``d[a, b]`` for a matrix, else computed from the packed
+    geodesics (only ever called from compiled code, through the overload below)."""
+    return d[a, b] if d.ndim == 2 else geodesic_kernel.arc(d, a, b)
 
 
-@overload(_arc, inline="always")
+@overload(_arc)
 def _arc_compiled(d, a, b):
-    if isinstance(d, types.Array):
+    # Not inlined: an inlined body takes a reference to ``d`` at every use, which costs more
+    # than the lookup itself; a call borrows it.
+    if d.ndim == 2:
         return lambda d, a, b: d[a, b]
     return lambda d, a, b: geodesic_kernel.arc(d, a, b)
 

@@ -222,6 +222,12 @@ class Problem:
         symmetric costs."""
         return self.size >= POLISH_MIN_NODES and self.symmetric
 
+    @property
+    def kernel_costs(self) -> object:
+        """What the compiled polish reads the costs from (:mod:`~mdpp_opt.ordering.polish_kernel`):
+        the matrix itself."""
+        return self.cost
+
     @cached_property
     def integral(self) -> bool:
         """Whether every cost is an integer (then so is every route's length)."""
