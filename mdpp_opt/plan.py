@@ -101,9 +101,12 @@ def build_plan(
     sequence = result.sequence
     legs = []
     path: list[Point] = []
-    for a, b in itertools.pairwise(sequence):
+    # All legs' lengths at once: a sparse F computes them, in one compiled call.
+    steps = np.asarray(sequence, dtype=np.int64)
+    lengths = np.asarray(cost[steps[:-1], steps[1:]], dtype=float).tolist()
+    for (a, b), leg_length in zip(itertools.pairwise(sequence), lengths, strict=True):
         points = [(float(x), float(y)) for x, y in matrix.path(a, b)]
-        legs.append(Leg(_stop(a, k), _stop(b, k), float(cost[a, b]), tuple(points)))
+        legs.append(Leg(_stop(a, k), _stop(b, k), leg_length, tuple(points)))
         path.extend(points if not path else points[1:])
     if not path:
         path = [tuple(map(float, matrix.terminals[0]))]

@@ -11,7 +11,7 @@ from mdpp_opt.geometry.distances import distance_matrix
 from mdpp_opt.instance import Instance
 from mdpp_opt.ordering.metric import metric_cost
 from mdpp_opt.ordering.problem import Problem
-from mdpp_opt.ordering.registry import fleet_searches, polishes, prepared_solver
+from mdpp_opt.ordering.registry import Solver, fleet_searches, polishes, prepared_solver
 from mdpp_opt.ordering.result import Incumbent
 from mdpp_opt.ordering.stop import Stop, check_time_limit
 from mdpp_opt.plan import FleetPlan, Plan, build_plan
@@ -21,9 +21,21 @@ from mdpp_opt.seed import check_seed
 logger = logging.getLogger(__name__)
 
 
-MAX_TASKS = 10_000
-"""More tasks are refused before any work: F is dense (``8 k^2`` bytes, 0.8 GB at this size) and
-the routing model copies it several times over, so larger lists would exhaust memory."""
+DENSE_MAX_TASKS = 5_000
+"""Up to this many tasks F is a dense matrix (``8 k^2`` bytes: 0.2 GB here) and every solver
+applies; above it one robot's F is sparse (:mod:`mdpp_opt.geometry.sparse_distances`, lengths
+computed on demand) and only ``routing`` and ``auto`` order it
+(:mod:`mdpp_opt.ordering.sparse_routing`). A fleet's solvers need the matrix, so fleets stop
+here."""
+
+MAX_TASKS = DENSE_MAX_TASKS
+"""The most tasks any solver takes with a dense F (kept under its old name)."""
+
+SPARSE_SOLVERS = ("auto", "routing")
+"""The solvers that order a sparse F."""
+
+MEMORY_SHARE = 0.8
+"""Most of the machine's memory a sparse plan may be estimated to need before it is refused."""
 
 
 def solve(
@@ -65,16 +77,14 @@ def solve(
     """
     seed = check_seed(seed)  # before any work: a bad seed would fail deep inside a search
     time_limit = check_time_limit(time_limit)  # before any work, as the seed
-    if len(instance.tasks) > MAX_TASKS:
-        gib = 8 * (len(instance.tasks) + 2) ** 2 / 2**30
-        raise SolverError(
-            f"{len(instance.tasks):,} tasks is more than the {MAX_TASKS:,} mdpp-opt plans: the"
-            f" distance matrix alone would take {gib:.1f} GiB (and the solvers several times that)"
-        )
+    sparse = uses_sparse_distances(instance)
+    check_size(instance, solver)
     # Before the geometry: imports are nobody's time limit, and the polish's compile (or its
     # load from numba's cache) overlaps building F.
     size = len(instance.terminals)
-    if instance.fleet:
+    if sparse:
+        order_solver = _prepared_sparse_solver(solver)
+    elif instance.fleet:
         order_solver = prepared_solver(solver, size, fleet=True)
     else:
         order_solver = prepared_solver(solver, size)
@@ -87,19 +97,27 @@ def solve(
         len(instance.obstacles),
         len(instance.tasks),
     )
-    matrix = distance_matrix(instance, timings=timings)
+    if sparse:
+        from mdpp_opt.geometry.sparse_distances import sparse_distances
+        from mdpp_opt.ordering.sparse_problem import SparseProblem
+
+        matrix = sparse_distances(instance, timings=timings)
+        cost = matrix.cost  # rounded per the instance's metric as it is computed
+        problem = SparseProblem(matrix, 0, matrix.size - 1)
+    else:
+        matrix = distance_matrix(instance, timings=timings)
+        cost = metric_cost(matrix.distances, instance.metric)
+        problem = (
+            fleet_problem(instance, cost)
+            if instance.fleet
+            else Problem.single(cost, 0, matrix.size - 1)
+        )
     distances_done = time.perf_counter()
-    cost = metric_cost(matrix.distances, instance.metric)
-    problem = (
-        fleet_problem(instance, cost)
-        if instance.fleet
-        else Problem.single(cost, 0, matrix.size - 1)
-    )
     if stop.requested:
         # Stopped before any order exists: there is no plan to return.
         raise SearchInterrupted("stopped before the search began; nothing written")
-    if not instance.fleet and polishes(solver, size):
-        _wait_for_polish()
+    if sparse or (not instance.fleet and polishes(solver, size)):
+        _wait_for_polish(sparse)
         distances_done = time.perf_counter()  # the ordering's time starts after the wait
     elif instance.fleet and fleet_searches(solver, size):
         _wait_for_fleet_search()
@@ -108,10 +126,10 @@ def solve(
         incumbent.start_search()
     stage(
         logger,
-        "ordering %d tasks with %s (time limit %s)...",
-        len(instance.tasks),
+        "ordering %s tasks with %s (%s)...",
+        f"{len(instance.tasks):,}",
         solver,
-        "default" if time_limit is None else f"{time_limit:g} s",
+        _time_note(solver, problem, sparse, time_limit),
     )
     result = order_solver(problem, Stop.within(time_limit) | stop, seed=seed, incumbent=incumbent)
     ordering_done = time.perf_counter()
@@ -125,7 +143,84 @@ def solve(
     return _with_timings(plan, timings)
 
 
-def _wait_for_polish() -> None:
+def uses_sparse_distances(instance: Instance) -> bool:
+    """Whether ``instance`` is planned over a sparse F: one robot, more than
+    :data:`DENSE_MAX_TASKS` tasks."""
+    return not instance.fleet and len(instance.tasks) > DENSE_MAX_TASKS
+
+
+def check_size(instance: Instance, solver: str) -> None:
+    """Refuse, before any work, what does not fit: a fleet or an exact solver above
+    :data:`DENSE_MAX_TASKS` tasks (the dense F's memory in the message), or a sparse plan the
+    machine's memory cannot hold.
+
+    Raises
+    ------
+    SolverError
+        Naming the size and the memory it would need.
+    """
+    t = len(instance.tasks)
+    if t <= DENSE_MAX_TASKS:
+        return
+    dense_gib = 8 * (t + 2 * max(1, len(instance.robots or ()))) ** 2 / 2**30
+    if instance.fleet:
+        raise SolverError(
+            f"{t:,} tasks is more than the {DENSE_MAX_TASKS:,} a fleet plan takes: the fleet"
+            f" solvers need the dense distance matrix, {dense_gib:.1f} GiB here"
+        )
+    if solver not in SPARSE_SOLVERS:
+        raise SolverError(
+            f"solver {solver!r} needs the dense distance matrix, {dense_gib:.1f} GiB for"
+            f" {t:,} tasks (it takes at most {DENSE_MAX_TASKS:,}); use auto or routing"
+        )
+    need = sparse_memory(len(instance.terminals))
+    have = _physical_memory()
+    if have is not None and need > MEMORY_SHARE * have:
+        raise SolverError(
+            f"{t:,} tasks would need about {need / 2**30:.1f} GiB of memory, more than"
+            f" {MEMORY_SHARE:.0%} of this machine's {have / 2**30:.1f} GiB"
+        )
+
+
+def sparse_memory(k: int) -> float:
+    """Bytes a sparse plan of ``k`` terminals is estimated to need at its peak: about 3 kB per
+    terminal (distances, candidates, the polish's cache, the plan and its files), measured at
+    100,000 tasks on 8 obstacles (``benchmarks/results/huge.txt``), on top of 0.4 GB."""
+    return 0.4 * 2**30 + 3_000.0 * k
+
+
+def _physical_memory() -> int | None:
+    import os
+
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):  # not on a POSIX system that reports it
+        return None
+
+
+def _prepared_sparse_solver(solver: str) -> Solver:
+    """The sparse routing solver (what ``auto`` and ``routing`` both run there), with its
+    compiled parts warming up in the background."""
+    from mdpp_opt.ordering import polish_kernel
+    from mdpp_opt.ordering.sparse_routing import sparse_routing
+
+    polish_kernel.warm_up(sparse=True)
+    return sparse_routing
+
+
+def _time_note(solver: str, problem: Problem, sparse: bool, time_limit: float | None) -> str:
+    """``time limit 60 s``, or how long the search takes by default, when that is known."""
+    if time_limit is not None:
+        return f"time limit {time_limit:g} s"
+    from mdpp_opt.ordering.registry import expected_seconds
+
+    seconds = expected_seconds(solver, problem.size, sparse=sparse, fleet=problem.route_count > 1)
+    if seconds is None:
+        return "default time limit" if problem.route_count > 1 else "exact, no time limit"
+    return f"about {seconds:.0f} s; --time-limit changes it"
+
+
+def _wait_for_polish(sparse: bool = False) -> None:
     """Wait, outside the search's clock, until the polish kernel is compiled or loaded.
 
     On the first run after installation numba compiles it (about 15 s, once); with the wait
@@ -135,12 +230,12 @@ def _wait_for_polish() -> None:
     """
     from mdpp_opt.ordering import polish_kernel
 
-    if not polish_kernel.ready(0):
+    if not polish_kernel.ready(0, sparse=sparse):
         stage(
             logger,
             "preparing the route polish (numba compiles it once after installation)...",
         )
-        polish_kernel.ready()
+        polish_kernel.ready(sparse=sparse)
 
 
 def _wait_for_fleet_search() -> None:

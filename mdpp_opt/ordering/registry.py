@@ -132,3 +132,37 @@ def get_solver(name: str, fleet: bool = False) -> Solver:
             f"unknown solver {name!r} (choose from {', '.join(SOLVER_NAMES)})"
         ) from None
     return getattr(importlib.import_module(module), attribute)
+
+
+def expected_seconds(
+    name: str, size: int, *, sparse: bool = False, fleet: bool = False
+) -> float | None:
+    """How long solver ``name`` orders ``size`` nodes when the caller gives no time limit.
+
+    Returns
+    -------
+    float or None
+        Seconds (the search and its lower bound); ``None`` where that is not a fixed time:
+        the exact ``enumerate`` and ``held-karp`` (and ``auto`` on the sizes it gives them,
+        well under a second) run until their proof, and the fleet solvers choose by size.
+    """
+    if fleet:
+        return None
+    if sparse:
+        from mdpp_opt.ordering.sparse_routing import expected_seconds as sparse_seconds
+
+        return sparse_seconds(size)
+    from mdpp_opt.ordering import auto
+    from mdpp_opt.ordering.lower_bound import bound_time
+
+    if name in ("enumerate", "held-karp") or (name == "auto" and not auto.uses_routing(size)):
+        return None
+    if name == "cp-sat":
+        from mdpp_opt.ordering.cp_sat import DEFAULT_TIME_LIMIT
+
+        return DEFAULT_TIME_LIMIT
+    if name == "auto" and size <= auto.CP_SAT_MAX_NODES:
+        return auto.PROOF_DEFAULT_TIME
+    from mdpp_opt.ordering.routing import default_time_limit
+
+    return default_time_limit(size) + bound_time(size)
