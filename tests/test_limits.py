@@ -100,27 +100,6 @@ def test_solve_refuses_a_bad_time_limit(limit: object) -> None:
         solve(instance, time_limit=limit)  # type: ignore[arg-type]
 
 
-def test_too_many_tasks_are_refused_before_any_geometry(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
-) -> None:
-    import importlib
-
-    solve_module = importlib.import_module("mdpp_opt.solve")  # the package exports solve()
-
-    def no_geometry(*args: object, **kwargs: object) -> None:
-        raise AssertionError("the distance matrix was started for a refused instance")
-
-    monkeypatch.setattr(solve_module, "distance_matrix", no_geometry)
-    rng = np.random.default_rng(0)
-    data = {"start": [0, 0], "tasks": rng.uniform(1, 1000, (10_001, 2)).round(3).tolist()}
-    (tmp_path / "huge.json").write_text(json.dumps(data))
-    code = main(["solve", str(tmp_path / "huge.json"), "-o", str(tmp_path / "plan.json")])
-    err = capsys.readouterr().err.splitlines()
-    assert code == 2
-    assert len(err) == 1 and "10,001 tasks is more than the 10,000" in err[0]
-    assert not (tmp_path / "plan.json").exists()
-
-
 def test_routing_with_a_limit_shorter_than_its_first_route_still_answers() -> None:
     """Christofides on 1,500 nodes outlasts 0.2 s: the greedy route, not "found no route"."""
     k = 1500

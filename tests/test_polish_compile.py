@@ -96,14 +96,14 @@ def test_routing_never_waits_for_the_compile_past_its_deadline(
 
     waited: list[float | None] = []
 
-    def still_compiling(timeout: float | None = None) -> bool:
+    def still_compiling(timeout: float | None = None, sparse: bool = False) -> bool:
         waited.append(timeout)
         return False
 
     def no_polish(*args: object, **kwargs: object) -> None:
         raise AssertionError("polished before the kernel was ready")
 
-    monkeypatch.setattr(kernel, "warm_up", lambda: None)
+    monkeypatch.setattr(kernel, "warm_up", lambda sparse=False: None)
     monkeypatch.setattr(kernel, "ready", still_compiling)
     monkeypatch.setattr(portfolio, "polish", no_polish)
     points = np.random.default_rng(2).uniform(0, 100, (80, 2))
@@ -127,7 +127,7 @@ def test_solve_waits_for_the_compile_before_the_search_clock_starts(
     events: list[str] = []
     compiled = [False]
 
-    def ready(timeout: float | None = None) -> bool:
+    def ready(timeout: float | None = None, sparse: bool = False) -> bool:
         events.append(f"ready({timeout})")
         if timeout is None:
             compiled[0] = True
@@ -144,7 +144,7 @@ def test_solve_waits_for_the_compile_before_the_search_clock_starts(
 
         return search
 
-    monkeypatch.setattr(kernel, "warm_up", lambda: events.append("warm_up"))
+    monkeypatch.setattr(kernel, "warm_up", lambda sparse=False: events.append("warm_up"))
     monkeypatch.setattr(kernel, "ready", ready)
     monkeypatch.setattr(solve_module, "prepared_solver", prepared)
     rng = np.random.default_rng(5)
