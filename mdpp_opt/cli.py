@@ -576,6 +576,9 @@ def run_matrix(args: argparse.Namespace) -> int:
         _stage(f"computing the paper's {which} over every node...")
         labels, values = all_node_matrix(instance, which)
     else:
+        from mdpp_opt.solve import check_dense_size
+
+        check_dense_size(instance, "mdpp matrix")
         _stage("building visibility graph and distances...")
         matrix = distance_matrix(instance)
         labels, values = matrix.labels, matrix.distances
@@ -605,10 +608,17 @@ def matrix_to_csv(labels: Sequence[str], values: object) -> str:
 
 def run_validate(args: argparse.Namespace) -> int:
     from mdpp_opt.geometry.distances import distance_matrix
+    from mdpp_opt.solve import check_size, uses_sparse_distances
 
     instance = _load(args)
+    check_size(instance, "auto")
     _stage("building visibility graph and distances...")
-    matrix = distance_matrix(instance)
+    if uses_sparse_distances(instance):
+        from mdpp_opt.geometry.sparse_distances import sparse_distances
+
+        matrix = sparse_distances(instance)  # every task reachable, without a dense F
+    else:
+        matrix = distance_matrix(instance)
     robots = ""
     if instance.fleet:
         from mdpp_opt.fleet_plan import fleet_problem
@@ -633,8 +643,10 @@ def run_compare(args: argparse.Namespace) -> int:
     from mdpp_opt.geometry.distances import distance_matrix
     from mdpp_opt.ordering.metric import metric_cost
     from mdpp_opt.ordering.problem import Problem
+    from mdpp_opt.solve import check_dense_size
 
     instance = _load(args)
+    check_dense_size(instance, "mdpp compare (every solver)")
     _stage("building visibility graph and distances...")
     matrix = distance_matrix(instance)
     cost = metric_cost(matrix.distances, instance.metric)

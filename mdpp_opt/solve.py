@@ -162,17 +162,13 @@ def check_size(instance: Instance, solver: str) -> None:
     t = len(instance.tasks)
     if t <= DENSE_MAX_TASKS:
         return
-    dense_gib = 8 * (t + 2 * max(1, len(instance.robots or ()))) ** 2 / 2**30
     if instance.fleet:
         raise SolverError(
             f"{t:,} tasks is more than the {DENSE_MAX_TASKS:,} a fleet plan takes: the fleet"
-            f" solvers need the dense distance matrix, {dense_gib:.1f} GiB here"
+            f" solvers need the dense distance matrix, {_dense_gib(instance):.1f} GiB here"
         )
     if solver not in SPARSE_SOLVERS:
-        raise SolverError(
-            f"solver {solver!r} needs the dense distance matrix, {dense_gib:.1f} GiB for"
-            f" {t:,} tasks (it takes at most {DENSE_MAX_TASKS:,}); use auto or routing"
-        )
+        check_dense_size(instance, f"solver {solver!r}", "; use auto or routing")
     need = sparse_memory(len(instance.terminals))
     have = _physical_memory()
     if have is not None and need > MEMORY_SHARE * have:
@@ -180,6 +176,27 @@ def check_size(instance: Instance, solver: str) -> None:
             f"{t:,} tasks would need about {need / 2**30:.1f} GiB of memory, more than"
             f" {MEMORY_SHARE:.0%} of this machine's {have / 2**30:.1f} GiB"
         )
+
+
+def check_dense_size(instance: Instance, what: str, advice: str = "") -> None:
+    """Refuse ``what`` (a solver, a command) that needs the dense F above
+    :data:`DENSE_MAX_TASKS` tasks, with the matrix's memory in the message.
+
+    Raises
+    ------
+    SolverError
+        ``what needs the dense distance matrix, 0.7 GiB for 10,000 tasks (...)``.
+    """
+    t = len(instance.tasks)
+    if t > DENSE_MAX_TASKS:
+        raise SolverError(
+            f"{what} needs the dense distance matrix, {_dense_gib(instance):.1f} GiB for"
+            f" {t:,} tasks (it takes at most {DENSE_MAX_TASKS:,}){advice}"
+        )
+
+
+def _dense_gib(instance: Instance) -> float:
+    return 8 * len(instance.terminals) ** 2 / 2**30
 
 
 def sparse_memory(k: int) -> float:

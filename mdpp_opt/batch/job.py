@@ -182,8 +182,10 @@ def _compare(job: Job, instance: Instance, began: float) -> Outcome:
     from mdpp_opt.geometry.distances import distance_matrix
     from mdpp_opt.ordering.metric import metric_cost
     from mdpp_opt.ordering.problem import Problem
+    from mdpp_opt.solve import check_dense_size
 
     options = job.options
+    check_dense_size(instance, "compare (every solver)")
     matrix = distance_matrix(instance)
     cost = metric_cost(matrix.distances, instance.metric)
     if instance.fleet:
