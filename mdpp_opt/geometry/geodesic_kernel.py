@@ -129,6 +129,21 @@ def pack(g: Geodesics, slots: int = 0) -> np.ndarray:
     return np.concatenate([header, *parts, np.full(slots, -1.0), np.zeros(slots)])
 
 
+def large_views(g: Geodesics, buffer: np.ndarray) -> Geodesics:
+    """``g`` with its two large float arrays (``reach``, ``corner_dist``) replaced by read-only
+    views into its packed ``buffer``, so that they are held once, not twice."""
+
+    def view(field: int, like: np.ndarray) -> np.ndarray:
+        if like.size == 0:
+            return like
+        offset = int(buffer[field])
+        out = buffer[offset : offset + like.size].reshape(like.shape).view()
+        out.flags.writeable = False
+        return out
+
+    return g._replace(reach=view(REACH, g.reach), corner_dist=view(CORNER_DIST, g.corner_dist))
+
+
 def with_cache(buffer: np.ndarray, slots: int) -> np.ndarray:
     """A copy of a packed ``buffer`` (any cache dropped) with a new empty cache of ``slots``."""
     if slots & (slots - 1):

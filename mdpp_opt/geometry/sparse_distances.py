@@ -261,12 +261,13 @@ def sparse_terminal_distances(
     }
     near, near_length = nearest_by_geodesic(kernel.Geodesics(**base), neighbours)
     geodesics = kernel.Geodesics(**{**base, "near": near, "near_length": near_length})
+    del base, reach  # the buffer holds them from here on
+    buffer = kernel.pack(geodesics)
+    geodesics = kernel.large_views(geodesics, buffer)
     if timings is not None:
         timings["graph"] = graph_done - started
         timings["distances"] = time.perf_counter() - graph_done
-    return SparseDistances(
-        labels, geodesics, kernel.pack(geodesics), corners, corner_pred, len(rows)
-    )
+    return SparseDistances(labels, geodesics, buffer, corners, corner_pred, len(rows))
 
 
 def nearest_by_geodesic(geodesics: kernel.Geodesics, count: int) -> tuple[np.ndarray, np.ndarray]:
