@@ -191,3 +191,29 @@ def test_check_size_lets_what_fits_through() -> None:
     solve_module.check_size(instance, "held-karp")  # dense: any solver
     with pytest.raises(SolverError, match="unknown solver"):
         solve(instance, solver="no-such-solver")
+
+
+def euclidean_mst(points: np.ndarray) -> float:
+    """The minimum spanning tree of the points by straight-line distance (Delaunay edges hold
+    it): no route through them is shorter, whatever the obstacles."""
+    from scipy.sparse import coo_array
+    from scipy.sparse.csgraph import minimum_spanning_tree
+    from scipy.spatial import Delaunay
+
+    simplices = Delaunay(points).simplices
+    edges = np.concatenate([simplices[:, [0, 1]], simplices[:, [1, 2]], simplices[:, [0, 2]]])
+    edges = np.unique(np.sort(edges, axis=1), axis=0)
+    lengths = np.hypot(*(points[edges[:, 0]] - points[edges[:, 1]]).T)
+    graph = coo_array((lengths + 1e-300, (edges[:, 0], edges[:, 1])), shape=(len(points),) * 2)
+    return float(minimum_spanning_tree(graph.tocsr()).sum())
+
+
+@pytest.mark.slow
+def test_twenty_thousand_tasks_within_a_minute_of_ordering() -> None:
+    """The issue's 20,000-task case (there with 120 s): a full plan, a bound, a short route."""
+    instance = generate_instance(8, 20_000, seed=1, kind="nonconvex")
+    plan = solve(instance, time_limit=60.0)
+    assert sorted(plan.order) == list(range(20_000))
+    assert plan.lower_bound is not None and plan.lower_bound <= plan.length
+    assert plan.length <= 1.14 * euclidean_mst(np.asarray(instance.terminals, dtype=float))
+    assert polyline_length(plan.path) == pytest.approx(plan.length, rel=1e-9)
