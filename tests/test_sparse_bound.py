@@ -121,10 +121,10 @@ def dense_bound(cost: np.ndarray, iterations: int, upper: float) -> float:
     [(200, "uniform", 0.998), (1000, "uniform", 0.998), (600, "clustered", 0.97)],
 )
 def test_close_to_the_dense_bound(k: int, kind: str, least: float) -> None:
-    # The same number of iterations and the same route to aim at for both. A repair that
-    # let every node reach a hub cheaply (one star for all: 0.71 of the dense bound on these
-    # clusters), a weaker one (half the neighbour radii: 0.996 on uniform points) or an
-    # ascent that did not climb (the first 1-tree: 0.91) would fail.
+    # The same number of iterations and the same route for both. One star for all nodes
+    # (0.60 of the dense bound on these clusters), the weaker star weights first planned
+    # (half the neighbour radii: 0.996 on 1,000 uniform points) or an ascent that did not
+    # climb (the first 1-tree: about 0.91) would fail.
     rng = np.random.default_rng(k)
     if kind == "uniform":
         points = rng.random((k, 2)) * 1000

@@ -31,12 +31,12 @@ validity argument, step by step, are in ``models/sparse_bound.md``; in short:
    spanning tree: ``MST(G + repair) <= MST(complete graph)``. The second edge at ``start``
    is its cheapest true arc in ``G`` other than the one to ``end`` (the closing arc takes
    that place), or ``pi_start + b_start`` if that is smaller.
-4. **Ascent**: the subgradient ``deg(i) - 2`` of that 1-tree (a repair edge counts for the nodes
-   whose penalties its weight depends on, not for the hubs) steers ``pi`` with the schedule of
-   :mod:`~mdpp_opt.ordering.lower_bound`: Polyak steps towards a route length ``upper`` (at most
-   1.25 times the first 1-tree), Volgenant-Jonker smoothing, a multiplier that halves when the
-   bound stalls. Every iterate is a valid bound; the best one is returned, less ``1e-9`` of
-   itself for the float sums.
+4. **Ascent**: the subgradient ``deg(i) - 2`` of that 1-tree (a repair edge counts for the
+   nodes whose penalties its weight depends on, not for the hubs) steers ``pi`` with the
+   schedule of :mod:`~mdpp_opt.ordering.lower_bound` (Volgenant-Jonker smoothing, a
+   multiplier that halves when the bound stalls), but with Polyak steps aimed 3% above the
+   best bound so far (at most at a known route's length ``upper``). Every iterate is a valid
+   bound; the best one is returned, less ``1e-9`` of itself for the float sums.
 """
 
 from __future__ import annotations
@@ -69,12 +69,11 @@ DEFAULT_NEIGHBOURS = 10
 _PATIENCE = 20
 _MIN_MULTIPLIER = 1e-4
 _MOMENTUM = 0.3
-# The step's target: at most this many times the first 1-tree (about the spanning tree; the
-# optimum is 1.1-1.25 times it on random and clustered points), at least 1% above the best.
-_TARGET = 1.25
-_AHEAD = 0.01
-# Given back for float arithmetic: the rounding of the 1-tree's sums and of the distances in
-# the bounds (ulps against the oracle's own) is below 1e-13 relative at 100,000 nodes.
+# Polyak's step aims this much above the best bound so far (see the ascent in run).
+_LEAD = 0.03
+# Given back for float arithmetic: the rounding of the 1-tree's sum (100,000 additions of
+# terms adding up to a few times the bound: at most about 3e-11 of it) and of the distances
+# in the bounds (ulps against the oracle's own) is far below this.
 _MARGIN = 1e-9
 # At most this many hub groups: the tree between their hubs is a dense Prim, O(groups^2).
 _MAX_GROUPS = 2048
@@ -89,8 +88,8 @@ def sparse_bound_time(k: int) -> float:
 
     Measured on random uniform points (``benchmarks/sparse_bound.py``): at 1,000 and 10,000
     nodes the ascent has converged (its multiplier run down) within that, in about 800
-    iterations; at 100,000 an iteration takes about 0.12 s and 60 s get within 0.02% of what
-    140 s give.
+    iterations, to the dense bound's value; at 100,000 an iteration takes 0.12-0.17 s and 60 s
+    come within 0.02% of running until the multiplier runs down (140 s).
     """
     return float(0.5 + 6e-4 * k)
 
@@ -220,8 +219,8 @@ def sparse_lower_bound(
         and a solution limit counted in subgradient iterations (for repeatable runs). Every
         stopping point is valid; at least one 1-tree is always computed.
     upper
-        Length of a known route: the step size aims at it (but never above 1.25 times the
-        first 1-tree, an estimate of the optimum), and the ascent ends if the bound meets it.
+        Length of a known route: the steps never aim above it, and the ascent ends when the
+        bound meets it (the route is then optimal).
     neighbours
         Euclidean neighbours per node in the sparse graph (memory ``O(k * neighbours)``).
 
@@ -365,15 +364,13 @@ class _Ascent:
         """The best bound of the subgradient ascent until ``stop``."""
         pi = np.zeros(self.k)
         previous = np.zeros(self.k)
-        best = first = -math.inf
+        best = -math.inf
         multiplier = 2.0
         stale = 0
         iterations = 0
         while True:
             weight, degree = self.one_tree(pi)
             iterations += 1
-            if iterations == 1:
-                first = weight
             gradient = (degree - 2).astype(np.float64)
             if best == -math.inf or weight > best + 1e-12 * max(1.0, abs(best)):
                 best, stale = weight, 0
@@ -386,14 +383,14 @@ class _Ascent:
             if stop.solution_limit is not None and iterations >= stop.solution_limit:
                 break
             # Not ``gradient @ gradient``: BLAS's threads would spin on the core the polish
-            # runs on, beside this thread.
+            # runs on, beside this thread (measured: the bound's CPU time doubled).
             norm = float(np.sum(gradient * gradient))
             if norm == 0.0 or (upper is not None and best >= upper - 1e-12 * max(1.0, upper)):
                 break  # every degree is 2 (no way up), or the bound meets a route
-            # Polyak's step aims at the route's length, but never above an estimate of the
-            # optimum from the first 1-tree (a poor route would make every step too long),
-            # nor closer to the best bound than 1% of it (the estimate may be low).
-            target = max(_TARGET * first, (1 + _AHEAD) * best)
+            # Polyak's step aims a little above the best bound so far, not at the route:
+            # a route 1.5-2 times the optimum makes every step too long, and once the
+            # halvings have made up for that, the multiplier is too small to climb.
+            target = (1 + _LEAD) * best
             if upper is not None:
                 target = min(target, upper)
             direction = (1 - _MOMENTUM) * gradient + _MOMENTUM * previous

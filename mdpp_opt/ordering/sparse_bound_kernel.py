@@ -1,11 +1,11 @@
-"""The compiled inner loops of the sparse lower bound: the star's weights, and Kruskal.
+"""The compiled inner loops of the sparse lower bound: star weights, hub tree, Kruskal.
 
 :mod:`mdpp_opt.ordering.sparse_bound` drives these; the model is ``models/sparse_bound.md``.
 The star edge of tree node ``i`` (every node but the 1-tree's special one) weighs
 ``pi_i + b_i``, where ``b_i`` must be at most ``|p_i - p_j| + pi_j`` for every tree node
 ``j != i`` that is not ``i``'s neighbour in ``G`` (for those, ``|p_i - p_j| >= max(R_i, R_j)``,
-so ``R`` may enter every term). :func:`star_bounds` takes the minimum over groups of such
-``j``, each group through a term no larger than any of its members' values:
+so ``R`` may enter every term). :func:`star_bounds` takes the minimum over three sets of such
+``j``, each set through a term no larger than any of its members' values:
 
 * the tree nodes of the ``(2 INNER + 1)^2`` cells around ``i``'s own, one by one, with their
   true distance (``G``'s neighbours of ``i`` and ``i`` itself left out);
@@ -13,6 +13,9 @@ so ``R`` may enter every term). :func:`star_bounds` takes the minimum over group
   the distance between the two squares;
 * everything farther (at least ``OUTER`` cell widths away), through the least ``pi`` and
   ``R + pi`` over all tree nodes.
+
+:func:`group_minima` and :func:`hub_tree` build the tree between the groups' hubs, and
+:func:`kruskal` the spanning tree over ``G``, the star edges and that tree.
 
 Nodes are numbered cell by cell over a grid of square cells of side ``width``: cell ``c``
 holds nodes ``first[c]:first[c + 1]``, so a row of cells is one run of nodes. Compiled with
