@@ -124,7 +124,7 @@ def distance_matrix(
     if timings is not None:
         # The graph stage includes building free space, as the plan's timings report it.
         timings["graph"] += free_done - started
-    _check_reachable(instance, matrix.distances, labels)
+    check_reachable(instance, matrix.distances[0], labels)
     return matrix
 
 
@@ -226,8 +226,15 @@ def _record(timings: dict[str, float] | None, started: float, graph_done: float)
         timings["distances"] = time.perf_counter() - graph_done
 
 
-def _check_reachable(instance: Instance, distances: np.ndarray, labels: tuple[str, ...]) -> None:
-    unreachable = np.flatnonzero(~np.isfinite(distances[0]))
+def check_reachable(instance: Instance, from_first: np.ndarray, labels: tuple[str, ...]) -> None:
+    """Name the first terminal whose distance from terminal 0 (``from_first``) is infinite.
+
+    Raises
+    ------
+    UnreachableError
+        ``task 3 at (2, 5) cannot be reached from the start: obstacles cut it off``.
+    """
+    unreachable = np.flatnonzero(~np.isfinite(from_first))
     if len(unreachable) == 0:
         return
     index = int(unreachable[0])

@@ -23,9 +23,10 @@ from scipy.spatial import cKDTree
 
 from mdpp_opt.errors import SolverError, UnreachableError
 from mdpp_opt.geometry import geodesic_kernel as kernel
+from mdpp_opt.geometry.distances import check_reachable
 from mdpp_opt.geometry.freespace import FreeSpace, free_space_of
 from mdpp_opt.geometry.visibility import Walls, build_visibility_graph
-from mdpp_opt.instance import Instance, format_point
+from mdpp_opt.instance import Instance
 
 NEIGHBOURS = 10
 """Each terminal's nearest terminals by geodesic length whose lengths are kept (the polish's
@@ -177,7 +178,8 @@ def sparse_distances(
     distances = sparse_terminal_distances(free, terminals, labels, timings, metric=instance.metric)
     if timings is not None:
         timings["graph"] += free_done - started
-    _check_reachable(instance, distances)
+    k = distances.size
+    check_reachable(instance, distances.cost[np.zeros(k, dtype=np.int64), np.arange(k)], labels)
     return distances
 
 
@@ -296,7 +298,7 @@ def nearest_by_geodesic(geodesics: kernel.Geodesics, count: int) -> tuple[np.nda
     near = np.empty((k, m), dtype=np.int64)
     lengths = np.empty((k, m))
     rows = np.repeat(np.arange(k), probe).reshape(k, probe)
-    measured = _arcs(buffer, rows, found)
+    measured = GeodesicCost(buffer)[rows, found]
     measured[found == rows] = np.inf  # not its own neighbour (coincident points may come first)
     pick = np.argsort(measured, axis=1, kind="stable")[:, :m]
     near[:] = np.take_along_axis(found, pick, axis=1)
@@ -307,21 +309,10 @@ def nearest_by_geodesic(geodesics: kernel.Geodesics, count: int) -> tuple[np.nda
     for i in recheck:
         ball = np.asarray(tree.query_ball_point(xy[i], lengths[i, -1]), dtype=np.int64)
         ball = ball[ball != i]
-        values = _arcs(buffer, np.full(len(ball), i), ball)
+        values = GeodesicCost(buffer)[np.full(len(ball), i), ball]
         best = np.argsort(values, kind="stable")[:m]
         near[i], lengths[i] = ball[best], values[best]
     return near, lengths
-
-
-def _arcs(buffer: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
-    out = np.empty(rows.shape)
-    kernel.arcs(
-        buffer,
-        np.ascontiguousarray(rows.ravel(), dtype=np.int64),
-        np.ascontiguousarray(cols.ravel(), dtype=np.int64),
-        out.reshape(-1),
-    )
-    return out
 
 
 def _corner_distances(
@@ -353,16 +344,3 @@ def _clear_radii(free: FreeSpace, terminals: np.ndarray) -> np.ndarray:
     boundary = shapely.boundary(free.tester)
     distance = shapely.distance(shapely.points(terminals), boundary)
     return np.maximum(0.0, distance * (1 - CLEAR_MARGIN) - free.tolerance)
-
-
-def _check_reachable(instance: Instance, distances: SparseDistances) -> None:
-    k = distances.size
-    lengths = distances.cost[np.zeros(k, dtype=np.int64), np.arange(k)]
-    unreachable = np.flatnonzero(~np.isfinite(lengths))
-    if len(unreachable) == 0:
-        return
-    index = int(unreachable[0])
-    where = f"{distances.labels[index]} at {format_point(instance.terminals[index])}"
-    raise UnreachableError(
-        f"{where} cannot be reached from the start: obstacles cut it off", distances.labels[index]
-    )

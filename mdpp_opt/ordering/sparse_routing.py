@@ -123,12 +123,9 @@ def sparse_routing(
         bound_seconds = min(bound_seconds, BOUND_SHARE * stop.remaining())
         search = stop.until(stop.deadline - bound_seconds)
 
-    lock = threading.Lock()
-
     def offer(route: Route, length: float) -> None:
-        if incumbent is not None:
-            with lock:
-                incumbent.offer(OrderResult.single(route, length))
+        if incumbent is not None:  # thread-safe itself
+            incumbent.offer(OrderResult.single(route, length))
 
     first = greedy_route(problem)
     first_length = problem.length(first)
