@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 import weakref
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 import shapely
@@ -25,11 +26,17 @@ from shapely.geometry.base import BaseGeometry
 from mdpp_opt.errors import InstanceError
 from mdpp_opt.instance import Instance, Point, format_point
 
+if TYPE_CHECKING:
+    from mdpp_opt.occupancy import OccupancyGrid
+
 ARC_SIDES = 16
 """A full turn of the robot's disk is approximated by this many sides (22.5 degrees each)."""
 
 RELATIVE_TOLERANCE = 1e-9
 """Geometric tolerance as a fraction of the map's extent (scale-free by construction)."""
+
+MAX_CELL_TOLERANCE = 0.01
+"""A grid map is refused when the tolerance exceeds this fraction of its cell side."""
 
 MIN_WIDTH_TOLERANCES = 10
 """An obstacle must hold a disk this many tolerances across (see :func:`_check_widths`)."""
@@ -137,6 +144,8 @@ def build_free_space(instance: Instance) -> FreeSpace:
     """
     extent = map_extent(instance)
     tolerance = RELATIVE_TOLERANCE * extent
+    if instance.grid is not None:
+        _check_cell_resolved(instance.grid, tolerance)
     radius = instance.robot_radius
     obstacles = [shapely.Polygon(ring) for ring in instance.obstacles]
     pieces = [_inflate(poly, radius) for poly in obstacles] if radius > 0 else obstacles
@@ -244,6 +253,31 @@ def _check_widths(pieces: list[BaseGeometry], radius: float, tolerance: float) -
     )
 
 
+def _check_cell_resolved(grid: OccupancyGrid, tolerance: float) -> None:
+    """Refuse a map whose cells the geometry's tolerance cannot resolve.
+
+    The tolerance grows with the distance from the coordinates' zero (:func:`map_extent`):
+    at an origin of 1e12 m it is 0.1 m, so free space grown by it swallows a one-cell wall of
+    5 cm and routes go through it. A tolerance above :data:`MAX_CELL_TOLERANCE` of a cell is
+    refused by name; at a UTM-sized origin (6e6 m) it is a ten-thousandth of that.
+
+    Raises
+    ------
+    InstanceError
+        Naming the map, its origin, the tolerance and the cell size.
+    """
+    if tolerance <= MAX_CELL_TOLERANCE * grid.resolution:
+        return
+    x0, y0, _ = grid.origin
+    raise InstanceError(
+        f"map {grid.name}: coordinates as far out as origin ({x0:g}, {y0:g}) make the "
+        f"geometry's tolerance {tolerance:.3g} m, more than {MAX_CELL_TOLERANCE:g} of its "
+        f"{grid.resolution:g} m cells, so thin walls would vanish; give the map and its points "
+        "in a frame nearer 0 (for example shifted by the origin)",
+        "map",
+    )
+
+
 def _inflate(polygon: shapely.Polygon, radius: float) -> BaseGeometry:
     return shapely.union(polygon, _thicken_ring(tuple(polygon.exterior.coords[:-1]), radius))
 
@@ -344,14 +378,30 @@ def _grid_region(instance: Instance) -> tuple[BaseGeometry, Raster]:
         np.asarray(instance.terminals, dtype=float),
         labels,
     )
-    # ``blocked`` is padded by one cell on every side: padded cell (r, c) is lattice cell
-    # (r - 1, c - 1), and the lattice coordinates are affine in the map frame.
-    origin = np.array(grid.to_lattice(0.0, 0.0), dtype=float)
-    along_x = np.array(grid.to_lattice(1.0, 0.0), dtype=float) - origin
-    along_y = np.array(grid.to_lattice(0.0, 1.0), dtype=float) - origin
-    transform = np.column_stack([along_x, along_y, origin + 1.0])
-    raster = Raster(extracted.blocked, transform, grid.resolution)
+    raster = Raster(extracted.blocked, raster_transform(grid), grid.resolution)
     return extracted.region, raster
+
+
+def raster_transform(grid: OccupancyGrid) -> np.ndarray:
+    """The ``(2, 3)`` affine map from map-frame ``(x, y, 1)`` to padded cell coordinates.
+
+    ``blocked`` is padded by one cell on every side: padded cell ``(r, c)`` is lattice cell
+    ``(r - 1, c - 1)``. The matrix is written from the resolution, the yaw and the origin
+    (:meth:`~mdpp_opt.occupancy.OccupancyGrid.to_lattice` solved for its coefficients), never
+    from differences of ``to_lattice`` values: at a UTM-sized origin those are ~1e8 cells and
+    their differences keep only a few digits (0.06 cells off at 3 cm cells and 6e6 m).
+    """
+    rows = grid.shape[0]
+    x0, y0, yaw = grid.origin
+    c, s = math.cos(yaw), math.sin(yaw)
+    k = 1.0 / grid.resolution
+    # i = rows - (-s (x - x0) + c (y - y0)) / res, j = (c (x - x0) + s (y - y0)) / res.
+    return np.array(
+        [
+            [s * k, -c * k, rows + 1.0 - (s * x0 - c * y0) * k],
+            [c * k, s * k, 1.0 - (c * x0 + s * y0) * k],
+        ]
+    )
 
 
 def _enclosing_box(instance: Instance, extent: float, radius: float) -> shapely.Polygon:
