@@ -457,3 +457,63 @@ def test_random_yaml_raises_only_one_line_instance_errors(
         read_map(path)
     except InstanceError as exc:
         assert "\n" not in str(exc) and str(exc).startswith("map m.yaml")
+
+
+# --- fault 5: a YAML of aliases -----------------------------------------------------------
+
+
+def alias_bomb() -> str:
+    """A few hundred bytes of YAML whose ``image`` expands to 9**9 strings ("billion laughs")."""
+    names = "abcdefgh"
+    lines = ['a: &a ["lol","lol","lol","lol","lol","lol","lol","lol","lol"]']
+    for prev, name in zip(names, names[1:] + "i", strict=True):
+        lines.append(f"{name}: &{name} [" + ",".join([f"*{prev}"] * 9) + "]")
+    lines += ["image: *i", "resolution: 0.05", "origin: [0.0, 0.0, 0.0]", "negate: 0"]
+    lines += ["occupied_thresh: 0.65", "free_thresh: 0.196"]
+    return "\n".join(lines) + "\n"
+
+
+def test_a_yaml_of_aliases_is_refused_at_once(tmp_path: Path) -> None:
+    text = alias_bomb()
+    assert len(text) < 700
+    path = tmp_path / "bomb.yaml"
+    path.write_text(text)
+    # In a child process with 4 GB of address space and 20 s: the old reader hung there,
+    # filling the memory with the expanded value's repr.
+    probe = (
+        "import resource, time\n"
+        "resource.setrlimit(resource.RLIMIT_AS, (4 << 30, 4 << 30))\n"
+        "from mdpp_opt.errors import InstanceError\n"
+        "from mdpp_opt.readers.rosmap import read_map\n"
+        "began = time.perf_counter()\n"
+        "try:\n"
+        f"    read_map({str(path)!r})\n"
+        "except InstanceError as exc:\n"
+        "    print(f'{time.perf_counter() - began:.3f}', exc)\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", probe],
+        capture_output=True,
+        text=True,
+        timeout=20,
+        env={"PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"},
+    )
+    seconds, _, message = done.stdout.strip().partition(" ")
+    assert float(seconds) < 0.5, done.stderr
+    assert message.startswith("map bomb.yaml: YAML alias") and "line 2" in message
+    assert len(message) < 200
+
+
+def test_a_huge_yaml_node_is_refused_and_messages_stay_short(tmp_path: Path) -> None:
+    from mdpp_opt.readers.rosmap import MAX_YAML_ITEMS
+
+    path = write_yaml(tmp_path, "m.pgm", origin="[" + ", ".join(["0"] * (MAX_YAML_ITEMS + 1)) + "]")
+    with pytest.raises(InstanceError, match=f"more than {MAX_YAML_ITEMS} items") as refused:
+        read_map(path)
+    assert len(str(refused.value)) < 200
+    # Below the cap, what a message shows of a bad value is cut short however large it is.
+    row = "[" + ", ".join(["0"] * 100) + "]"
+    path = write_yaml(tmp_path, "m.pgm", origin="[" + ", ".join([row] * 100) + "]")
+    with pytest.raises(InstanceError, match="origin must be") as refused:
+        read_map(path)
+    assert len(str(refused.value)) < 200

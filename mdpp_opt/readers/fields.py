@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import reprlib
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -81,6 +82,20 @@ JSON_TYPES = {
     "bool": "a boolean",
     "NoneType": "null",
 }
+
+
+def _bounded_repr() -> reprlib.Repr:
+    """A repr that shows a few items per level, a few levels deep, and cuts long strings: the
+    cost of rendering stays small for any value (a ``repr`` walks all of it)."""
+    shown = reprlib.Repr()
+    shown.maxlevel = 3
+    shown.maxlist = shown.maxtuple = shown.maxdict = shown.maxset = 6
+    shown.maxstring = shown.maxother = 40
+    shown.maxlong = 40
+    return shown
+
+
+BOUNDED_REPR = _bounded_repr()
 
 
 def json_type(value: Any) -> str:

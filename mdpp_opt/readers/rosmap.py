@@ -71,13 +71,20 @@ from PIL import Image
 from mdpp_opt.errors import InstanceError
 from mdpp_opt.occupancy import FREE, MODES, OCCUPIED, UNKNOWN, OccupancyGrid
 from mdpp_opt.readers import MAX_FILE_BYTES, _display, _read_bytes, _read_text
-from mdpp_opt.readers.fields import MAX_MAGNITUDE
+from mdpp_opt.readers.fields import BOUNDED_REPR, MAX_MAGNITUDE
 
 MAX_MAP_CELLS = 40_000_000
 """Largest image accepted, in cells (about 6300 x 6300: 316 m square at 5 cm)."""
 
-MAX_YAML_BYTES = 1 << 20
-"""Largest map YAML read: real ones are a few hundred bytes, and PyYAML is slow on big text."""
+MAX_YAML_BYTES = 64 << 10
+"""Largest map YAML read: real ones are a few hundred bytes, and PyYAML is slow on big text
+(64 KiB parse in well under a second)."""
+
+MAX_YAML_ITEMS = 256
+"""Most entries one YAML list or mapping of a map file may hold (``origin`` holds three)."""
+
+MAX_YAML_SCALAR = 4096
+"""Longest YAML scalar of a map file, in characters (a long image path is a few hundred)."""
 
 IMAGE_FORMATS = ("PNG", "PPM")
 """Pillow plugins tried (``PPM`` reads PGM and PBM too); no other decoder ever sees the file."""
@@ -169,6 +176,7 @@ def _load_yaml(path: Path, label: str) -> Mapping[Any, Any]:
         missing=f"{label}: no such file (looked for {_display(path)})",
     )
     try:
+        _check_yaml_events(text, label)
         data = yaml.safe_load(text)
     except yaml.MarkedYAMLError as exc:
         raise InstanceError(_yaml_problem(exc, label), "map") from None
@@ -184,6 +192,58 @@ def _load_yaml(path: Path, label: str) -> Mapping[Any, Any]:
             f"{label} must be a YAML mapping of map_server fields, got {_kind(data)}", "map"
         )
     return data
+
+
+def _check_yaml_events(text: str, label: str) -> None:
+    """Refuse aliases and oversized nodes before anything is constructed.
+
+    An alias shares a node, so a few hundred bytes of nested aliases stand for 10^8 strings
+    ("billion laughs"): constructing them is cheap, but anything that walks the value (a
+    check, an error message) never ends. A map file has no use for them. Without aliases the
+    constructed value is no larger than the text, and the caps on entries and scalar length
+    keep every value a message might show small.
+
+    Raises
+    ------
+    InstanceError
+        Naming the first alias or oversized node and its line.
+    yaml.MarkedYAMLError
+        For text that is not YAML (the caller words it).
+    """
+    # Per open collection: [nodes seen, nodes per entry] (a mapping entry is a key and a value).
+    open_nodes: list[list[int]] = []
+    for event in yaml.parse(text, Loader=yaml.SafeLoader):
+        where = f" at line {event.start_mark.line + 1}" if event.start_mark is not None else ""
+        if isinstance(event, yaml.AliasEvent):
+            raise InstanceError(
+                f"{label}: YAML alias *{event.anchor}{where} is not allowed "
+                "(map files hold plain values)",
+                "map",
+            )
+        if isinstance(event, yaml.CollectionEndEvent):
+            open_nodes.pop()
+            continue
+        if not isinstance(event, yaml.NodeEvent):
+            continue
+        if open_nodes:
+            parent = open_nodes[-1]
+            parent[0] += 1
+            if parent[0] > parent[1] * MAX_YAML_ITEMS:
+                raise InstanceError(
+                    f"{label}: a YAML node{where} holds more than {MAX_YAML_ITEMS} items "
+                    "(map files hold a few fields)",
+                    "map",
+                )
+        if isinstance(event, yaml.SequenceStartEvent):
+            open_nodes.append([0, 1])
+        elif isinstance(event, yaml.MappingStartEvent):
+            open_nodes.append([0, 2])
+        elif isinstance(event, yaml.ScalarEvent) and len(event.value) > MAX_YAML_SCALAR:
+            raise InstanceError(
+                f"{label}: a YAML value{where} is {len(event.value):,} characters long, "
+                f"more than the {MAX_YAML_SCALAR:,} a map file needs",
+                "map",
+            )
 
 
 def _yaml_problem(exc: yaml.MarkedYAMLError, label: str) -> str:
@@ -463,7 +523,8 @@ def _one_line(value: object) -> str:
 
 
 def _short(value: Any) -> str:
-    text = _one_line(repr(value))
+    """At most 40 characters of ``value``'s repr, at a cost bounded whatever its size."""
+    text = _one_line(BOUNDED_REPR.repr(value))
     return text if len(text) <= 40 else text[:37] + "..."
 
 
