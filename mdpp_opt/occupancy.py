@@ -8,7 +8,9 @@ Frames. Image row 0 is the top of the map. Lattice point ``(i, j)`` (``0 <= i <=
 own frame it lies at ``(j * resolution, (rows - i) * resolution)``, and the map frame (where
 terminals and extra obstacles are given, in metres, as in ROS) is that frame rotated by ``yaw``
 about the origin and moved to ``(origin_x, origin_y)``: ``origin`` is the pose of the
-lower-left cell's lower-left corner.
+lower-left cell's lower-left corner. The reader sets that yaw to 0 unless the instance asks for
+``"map_yaw": "rotate"``: Nav2's costmap and AMCL ignore the YAML's yaw
+(:func:`mdpp_opt.readers.rosmap.read_map`).
 """
 
 from __future__ import annotations
@@ -54,6 +56,9 @@ class OccupancyGrid:
         map_server does), for drawing the map under a route.
     mode, negate, occupied_thresh, free_thresh
         The YAML's values (after defaults), kept for reports.
+    ignored_yaw
+        The YAML's origin yaw when it is ignored, as Nav2 ignores it (``origin`` then has yaw
+        0); 0 when the map is rotated by it (``"map_yaw": "rotate"``) or the file's yaw is 0.
     """
 
     source: str
@@ -66,6 +71,7 @@ class OccupancyGrid:
     negate: bool = False
     occupied_thresh: float = 0.65
     free_thresh: float = 0.196
+    ignored_yaw: float = 0.0
 
     @property
     def name(self) -> str:

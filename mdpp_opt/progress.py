@@ -8,8 +8,10 @@ The CLI installs one of two handlers on the package logger for the length of a c
 (:func:`reporting`):
 
 - ``--verbose``: every INFO record (``-vv``: DEBUG too), timestamped, on stderr;
-- otherwise, when stderr is a terminal and ``--quiet`` is not given: stage lines only, as
-  ``mdpp: building visibility graph...``. Redirected or piped stderr stays clean.
+- otherwise, unless ``--quiet`` is given: WARNING records as ``warning: <message>`` lines
+  (a map's ignored yaw, a suspicious threshold), and, when stderr is a terminal, stage lines
+  too, as ``mdpp: building visibility graph...``. Redirected or piped stderr gets only the
+  warnings.
 """
 
 from __future__ import annotations
@@ -32,17 +34,23 @@ def stage(logger: logging.Logger, message: str, *args: object) -> None:
 
 
 class StageHandler(logging.Handler):
-    """Writes stage records as ``mdpp: <message>`` lines; ignores every other record."""
+    """Writes stage records as ``mdpp: <message>`` lines (unless ``stages`` is false) and
+    warnings as ``warning: <message>``; ignores every other record."""
 
-    def __init__(self, stream: TextIO) -> None:
-        super().__init__(logging.INFO)
+    def __init__(self, stream: TextIO, stages: bool = True) -> None:
+        super().__init__(logging.INFO if stages else logging.WARNING)
         self.stream = stream
+        self.stages = stages
 
     def emit(self, record: logging.LogRecord) -> None:
-        if not getattr(record, _STAGE, False):
+        if record.levelno >= logging.WARNING:
+            line = f"warning: {record.getMessage()}"
+        elif self.stages and getattr(record, _STAGE, False):
+            line = f"mdpp: {record.getMessage()}"
+        else:
             return
         try:
-            self.stream.write(f"mdpp: {record.getMessage()}\n")
+            self.stream.write(f"{line}\n")
             self.stream.flush()
         except Exception:  # a closed terminal must not break the run
             self.handleError(record)
@@ -65,28 +73,29 @@ def reporting(
     Parameters
     ----------
     verbosity
-        0: progress only (on a terminal); 1: INFO log; 2 or more: DEBUG log.
+        0: warnings, and progress on a terminal; 1: INFO log; 2 or more: DEBUG log.
     quiet
-        No progress lines (an explicit ``--verbose`` still logs).
+        No progress lines and no warnings (an explicit ``--verbose`` still logs).
     stream
         Where to write; ``sys.stderr`` at the time of the call by default.
     """
     out = stream if stream is not None else sys.stderr
     logger = logging.getLogger(PACKAGE)
-    handler: logging.Handler | None = None
-    level = logging.NOTSET
+    handler: logging.Handler
     if verbosity > 0:
         handler = logging.StreamHandler(out)
         handler.setFormatter(
             logging.Formatter("%(asctime)s %(levelname)-7s %(name)s: %(message)s", "%H:%M:%S")
         )
         level = logging.DEBUG if verbosity > 1 else logging.INFO
-    elif not quiet and is_terminal(out):
-        handler = StageHandler(out)
-        level = logging.INFO
-    if handler is None:
-        yield
-        return
+    elif not quiet:
+        stages = is_terminal(out)
+        handler = StageHandler(out, stages)
+        level = logging.INFO if stages else logging.WARNING
+    else:
+        # Nothing shown, not even through logging's last-resort handler.
+        handler = logging.NullHandler()
+        level = logging.WARNING
     previous = logger.level
     handler.setLevel(level)
     logger.addHandler(handler)

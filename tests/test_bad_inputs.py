@@ -472,7 +472,6 @@ def test_random_geojson_raises_only_instance_errors(features: list[object]) -> N
 BAD_MAPS = BAD / "maps"
 BAD_MAP_IMAGES = {
     "tiny.pgm",
-    "sixteen_bit.pgm",
     "truncated.pgm",
     "zero_size.pgm",
     "not_an_image.pgm",
@@ -507,10 +506,9 @@ MAP_CASES: dict[str, str] = {
     "image_empty_name.yaml": "map image_empty_name.yaml: image is empty",
     "image_file_missing.yaml": "map image_file_missing.yaml: no such image file 'nowhere.pgm'",
     "image_is_a_directory.yaml": "image . is a directory",
-    "image_not_an_image.yaml": "image not_an_image.pgm is not a PNG or PGM image",
-    "image_zero_size_pgm.yaml": "image zero_size.pgm is not a PNG or PGM image",
+    "image_not_an_image.yaml": "image not_an_image.pgm is not a PNG, PGM or BMP image",
+    "image_zero_size_pgm.yaml": "image zero_size.pgm is not a PNG, PGM or BMP image",
     "image_truncated_pgm.yaml": "image truncated.pgm cannot be decoded (image file is truncated",
-    "image_sixteen_bit_pgm.yaml": "sixteen_bit.pgm: 16-bit images are not supported",
 }
 
 
@@ -561,16 +559,6 @@ def _map_with_image(folder: Path, name: str, data: bytes) -> Path:
     return path
 
 
-def _sixteen_bit_grey_png(folder: Path) -> Path:
-    import numpy as np
-    from PIL import Image
-
-    Image.fromarray(np.array([[0, 65535]], dtype=np.uint16)).save(folder / "grey16.png")
-    path = folder / "grey16.yaml"
-    path.write_text(MAP_YAML.format(image="grey16.png"))
-    return path
-
-
 def _jpeg(folder: Path) -> Path:
     from PIL import Image
 
@@ -587,10 +575,9 @@ GENERATED_MAP_CASES = {
         lambda d: (d / "folder.yaml").mkdir() or d / "folder.yaml",
         "map folder.yaml is a directory, not a map YAML file",
     ),
-    "sixteen_bit_grey_png": (_sixteen_bit_grey_png, "16-bit images are not supported"),
     "sixteen_bit_rgb_png": (
         lambda d: _map_with_image(d, "rgb16.png", png_16_bit_rgb()),
-        "image rgb16.png: 16-bit images are not supported",
+        "image rgb16.png: 16-bit colour images are not supported",
     ),
     "decompression_bomb_png": (
         lambda d: _map_with_image(d, "bomb.png", png_header_only(100_000, 100_000)),
@@ -600,7 +587,7 @@ GENERATED_MAP_CASES = {
         lambda d: _map_with_image(d, "big.png", png_header_only(8000, 6000)),
         "image big.png is too large: 8000 x 6000 = 48,000,000 cells, at most 40,000,000",
     ),
-    "jpeg_image": (_jpeg, "image photo.jpg is not a PNG or PGM image"),
+    "jpeg_image": (_jpeg, "image photo.jpg is not a PNG, PGM or BMP image"),
 }
 
 

@@ -138,7 +138,8 @@ def test_trinary_is_the_default_mode_and_extra_keys_are_ignored(tmp_path: Path) 
     assert grid.state[0].tolist() == TRINARY
     # 5e-2 is a string to YAML 1.1, a number to yaml-cpp: read as ROS reads it
     assert grid.resolution == 0.05
-    assert grid.origin == (-1.0, 2.5, 0.3)
+    # the yaw is read (a string too), then ignored as Nav2 ignores it
+    assert grid.origin == (-1.0, 2.5, 0.0) and grid.ignored_yaw == 0.3
 
 
 # --- image kinds ---------------------------------------------------------------------------
@@ -210,8 +211,7 @@ def test_unsupported_pixel_types_are_refused_before_decoding() -> None:
     for mode, message in [
         ("CMYK", "colour mode CMYK is not supported"),
         ("F", "floating-point images are not supported"),
-        ("I;16", "16-bit images are not supported"),
-        ("I", "16-bit images are not supported"),
+        ("I", "integer images \\(mode I\\) are not supported"),  # 32-bit, not from a PGM
         ("YCbCr", "colour mode YCbCr"),
     ]:
         with pytest.raises(InstanceError, match=message):
@@ -285,7 +285,8 @@ def test_the_warehouse_png_is_rgb_with_grey_pixels() -> None:
 @pytest.mark.parametrize("yaw", [0.0, 0.3, math.pi / 2, -2.0])
 def test_map_and_lattice_round_trip(tmp_path: Path, yaw: float) -> None:
     Image.fromarray(np.zeros((3, 5), np.uint8)).save(tmp_path / "g.pgm")
-    grid = read_map(write_yaml(tmp_path, "g.pgm", origin=f"[1.5, -2.0, {yaw!r}]", resolution=0.5))
+    path = write_yaml(tmp_path, "g.pgm", origin=f"[1.5, -2.0, {yaw!r}]", resolution=0.5)
+    grid = read_map(path, yaw="rotate")  # map_server's rotated frame (the opt-in)
     rows, cols = grid.shape
     assert (rows, cols) == (3, 5)
     i = np.array([0.0, 3.0, 3.0, 1.25, 0.0])
@@ -517,3 +518,103 @@ def test_a_huge_yaml_node_is_refused_and_messages_stay_short(tmp_path: Path) -> 
     with pytest.raises(InstanceError, match="origin must be") as refused:
         read_map(path)
     assert len(str(refused.value)) < 200
+
+
+# --- the maps as Nav2 reads them: BMP, 16-bit grey, quoted negate, Humble's free_thresh ------
+
+
+def test_bmp_images_read_like_pgm(tmp_path: Path) -> None:
+    # map_saver offers bmp, pgm and png (map_io.cpp's BLESSED_FORMATS).
+    Image.fromarray(np.array([LEVELS], dtype=np.uint8), mode="L").save(tmp_path / "grey.bmp")
+    assert row(write_yaml(tmp_path, "grey.bmp")) == TRINARY
+    rgb = np.repeat(np.array([LEVELS], dtype=np.uint8)[..., None], 3, axis=2)
+    Image.fromarray(rgb, mode="RGB").save(tmp_path / "rgb.bmp")
+    grid = read_map(write_yaml(tmp_path, "rgb.bmp", name="rgb.yaml"))
+    assert grid.state[0].tolist() == TRINARY and grid.grey[0].tolist() == LEVELS
+
+
+SIXTEEN = np.array(
+    # 90 * 257 and one less (89 after GraphicsMagick's v // 257: occupied, 90: unknown);
+    # 205 * 256 (the high byte says 205, GraphicsMagick 204); 0 and 65535.
+    [[0, 23129, 23130, 52480, 52685, 59110, 65535]],
+    dtype=np.uint16,
+)
+
+
+def test_sixteen_bit_grey_is_scaled_to_eight_bits_as_graphicsmagick(tmp_path: Path) -> None:
+    levels = (SIXTEEN // 257).astype(np.uint8)
+    assert levels.tolist() == [[0, 89, 90, 204, 205, 230, 255]]
+    expected = [OC, OC, UN, UN, UN, FR, FR]
+    # A 16-bit PNG (Pillow mode I;16) and a 16-bit binary PGM (maxval 65535).
+    Image.fromarray(SIXTEEN).save(tmp_path / "g16.png")
+    (tmp_path / "g16.pgm").write_bytes(b"P5\n7 1\n65535\n" + SIXTEEN.astype(">u2").tobytes())
+    for name in ("g16.png", "g16.pgm"):
+        grid = read_map(write_yaml(tmp_path, name, name=f"{name}.yaml"))
+        assert grid.grey.tolist() == levels.tolist(), name
+        assert grid.state[0].tolist() == expected, name
+    # Every 16-bit value: the grey level is v // 257.
+    every = np.arange(65536, dtype=np.uint16).reshape(256, 256)
+    Image.fromarray(every).save(tmp_path / "all.png")
+    grid = read_map(write_yaml(tmp_path, "all.png", name="all.yaml"))
+    assert (grid.grey == every // 257).all()
+
+
+@pytest.mark.parametrize(
+    ("text", "negate"),
+    [
+        ('"1"', True),
+        ("'0'", False),
+        ("'yes'", True),
+        ('"On"', True),
+        ("'n'", False),
+        ('"TRUE"', True),
+        ("'False'", False),
+        ("y", True),
+        ("'+1'", True),
+    ],
+)
+def test_quoted_negate_reads_as_yaml_cpp_converts_it(
+    tmp_path: Path, text: str, negate: bool
+) -> None:
+    assert read_map(grey_map(tmp_path, LEVELS, negate=text)).negate is negate
+
+
+@pytest.mark.parametrize("text", ['"2"', "'tRUE'", "'maybe'", "''", '"1.0"'])
+def test_negate_that_yaml_cpp_would_not_read_as_0_or_1_is_refused(
+    tmp_path: Path, text: str
+) -> None:
+    with pytest.raises(InstanceError, match="negate must be 0 or 1"):
+        read_map(grey_map(tmp_path, LEVELS, negate=text))
+
+
+def free_thresh_warnings(caplog: pytest.LogCaptureFixture) -> list[str]:
+    return [r.getMessage() for r in caplog.records if "free_thresh" in r.getMessage()]
+
+
+def test_humble_free_thresh_on_a_trinary_image_warns_and_is_followed(
+    tmp_path: Path, caplog: pytest.LogCaptureFixture
+) -> None:
+    trinary = [0, 205, 254, 205]
+    grid = read_map(grey_map(tmp_path, trinary, free_thresh=0.25))
+    # Followed: the unknown grey 205 (p = 0.196078 < 0.25) is free, as in ROS.
+    assert grid.state[0].tolist() == [OC, FR, FR, FR]
+    (message,) = free_thresh_warnings(caplog)
+    assert message.startswith("map map.yaml: free_thresh 0.25 makes the unknown grey 205")
+    assert "free_thresh: 0.196" in message
+    caplog.clear()
+    # No warning: map_saver's own 0.196, an image with other greys, or 205 not made free.
+    read_map(grey_map(tmp_path, trinary, free_thresh=0.196))
+    read_map(grey_map(tmp_path, [*trinary, 128], free_thresh=0.25))
+    read_map(grey_map(tmp_path, trinary, free_thresh=0.25, negate=1))
+    read_map(grey_map(tmp_path, trinary, free_thresh=0.25, mode="raw"))
+    assert free_thresh_warnings(caplog) == []
+
+
+@pytest.mark.skipif(not MAPS.is_dir(), reason="needs the shared real maps")
+def test_nav2s_own_depot_map_has_humbles_free_thresh(caplog: pytest.LogCaptureFixture) -> None:
+    read_map(MAPS / "nav2_depot/depot.yaml")
+    (message,) = free_thresh_warnings(caplog)
+    assert "map depot.yaml: free_thresh 0.25" in message
+    caplog.clear()
+    read_map(MAPS / "turtlebot3_world/map.yaml")
+    assert free_thresh_warnings(caplog) == []

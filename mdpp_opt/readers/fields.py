@@ -112,7 +112,7 @@ UNKNOWN_CHOICES = {"blocked": False, "free": True}
 """``unknown`` values of an instance: whether the map's unknown cells count as free."""
 
 
-def parse_map(value: Any, base: Path | None) -> OccupancyGrid:
+def parse_map(value: Any, base: Path | None, map_yaw: Any = None) -> OccupancyGrid:
     """The occupancy grid an instance's ``map`` names, read relative to ``base``.
 
     Parameters
@@ -121,7 +121,11 @@ def parse_map(value: Any, base: Path | None) -> OccupancyGrid:
         The ``map`` value: a path to a map_server YAML file.
     base
         The instance file's folder (``None``: the current directory); absolute paths stay.
+    map_yaw
+        The instance's ``map_yaw`` (:func:`parse_map_yaw`): ``None`` or ``"ignore"`` (the
+        yaw is dropped as Nav2 drops it), or ``"rotate"``.
     """
+    yaw = parse_map_yaw(map_yaw, True)
     if not isinstance(value, str):
         raise InstanceError(
             f"map must be the path of a map_server YAML file, got {_short(value)}", "map"
@@ -133,7 +137,25 @@ def parse_map(value: Any, base: Path | None) -> OccupancyGrid:
 
     given = Path(value)
     path = given if given.is_absolute() or base is None else base / given
-    return read_map(path, shown=value)
+    return read_map(path, shown=value, yaw=yaw)
+
+
+MAP_YAW_CHOICES = ("ignore", "rotate")
+"""``map_yaw`` values of an instance: the origin's yaw ignored (as Nav2 does), or applied."""
+
+
+def parse_map_yaw(value: Any, has_map: bool) -> str:
+    """``map_yaw``: ``"ignore"`` (the default) or ``"rotate"``; only an instance with a map
+    has one."""
+    if value is None:
+        return MAP_YAW_CHOICES[0]
+    if not isinstance(value, str) or value not in MAP_YAW_CHOICES:
+        raise InstanceError(f"map_yaw must be 'ignore' or 'rotate', got {_short(value)}", "map_yaw")
+    if not has_map:
+        raise InstanceError(
+            "map_yaw says how a map's origin yaw counts, but there is no map", "map_yaw"
+        )
+    return value
 
 
 def parse_unknown(value: Any, has_map: bool) -> bool:

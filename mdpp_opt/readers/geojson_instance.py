@@ -9,7 +9,8 @@ The map is a FeatureCollection whose features carry a ``role`` property:
 
 The collection's own ``properties`` member (a foreign member in RFC 7946 terms) may give the
 instance ``name``, the ``robot_radius``, a ``map`` (a ROS map_server YAML, relative to the
-GeoJSON file's folder) and ``unknown`` (``free`` or ``blocked``), as in instance JSON.
+GeoJSON file's folder), ``unknown`` (``free`` or ``blocked``) and ``map_yaw`` (``ignore`` or
+``rotate``), as in instance JSON.
 Features with role ``path`` are skipped, so a plan GeoJSON written by
 ``mdpp solve -o plan.geojson`` reads back as its instance (less its map: the plan writer does
 not record one).
@@ -28,6 +29,7 @@ from mdpp_opt.errors import InstanceError
 from mdpp_opt.instance import Instance, Point, Ring, Robot, Task
 from mdpp_opt.readers.fields import (
     parse_map,
+    parse_map_yaw,
     parse_number,
     parse_objective,
     parse_point,
@@ -206,7 +208,8 @@ def _map_properties(raw: Any, base: Path | None) -> tuple[OccupancyGrid | None, 
         return None, False
     has_map = raw.get("map") is not None
     unknown_free = parse_unknown(raw.get("unknown"), has_map)
-    return (parse_map(raw["map"], base) if has_map else None), unknown_free
+    map_yaw = parse_map_yaw(raw.get("map_yaw"), has_map)
+    return (parse_map(raw["map"], base, map_yaw) if has_map else None), unknown_free
 
 
 def _collection_properties(raw: Any, default_name: str) -> tuple[str, float]:

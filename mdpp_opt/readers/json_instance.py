@@ -12,6 +12,7 @@ from mdpp_opt.instance import Instance, Task
 from mdpp_opt.readers.fields import (
     json_type,
     parse_map,
+    parse_map_yaw,
     parse_number,
     parse_objective,
     parse_point,
@@ -23,6 +24,7 @@ from mdpp_opt.readers.fields import (
 KNOWN_KEYS = {
     "name",
     "map",
+    "map_yaw",
     "unknown",
     "boundary",
     "obstacles",
@@ -96,7 +98,8 @@ def instance_from_mapping(
     # Last: reading the map decodes an image, so every cheaper mistake is reported first.
     has_map = data.get("map") is not None
     unknown_free = parse_unknown(data.get("unknown"), has_map)
-    grid = parse_map(data["map"], base) if has_map else None
+    map_yaw = parse_map_yaw(data.get("map_yaw"), has_map)
+    grid = parse_map(data["map"], base, map_yaw) if has_map else None
     return Instance(
         name=name,
         start=start,

@@ -4,7 +4,10 @@ This module imports Pillow, PyYAML and numpy at the top: it is imported only whe
 names a ``map``, so that commands on other instances (and ``mdpp --help``) never load them.
 
 The YAML is read with :func:`yaml.safe_load` only: a language tag such as
-``!!python/object/apply:...`` is refused, never constructed.
+``!!python/object/apply:...`` is refused, never constructed. Before that its events are
+scanned: aliases (``*name``, a few hundred bytes of which stand for 10^8 values), lists or
+mappings of more than :data:`MAX_YAML_ITEMS` entries and scalars above :data:`MAX_YAML_SCALAR`
+characters are refused by line; a map file needs none of them.
 
 Fields, as ROS 2 ``nav2_map_server`` (``map_io.cpp``, ``loadMapYaml``) and ROS 1
 ``map_server`` read them:
@@ -15,25 +18,37 @@ Fields, as ROS 2 ``nav2_map_server`` (``map_io.cpp``, ``loadMapYaml``) and ROS 1
     Required, metres per cell; must be finite and positive (ROS does not check).
 ``origin``
     Required, ``[x, y, yaw]``: exactly three finite numbers, as both ROS versions require (a
-    two-element origin is refused, not completed with yaw 0).
+    two-element origin is refused, not completed with yaw 0). The yaw is ignored by default, as
+    Nav2's static costmap layer and AMCL ignore it (they place cells from origin x and y only),
+    with a warning naming it; ``read_map(..., yaw="rotate")`` (an instance's ``"map_yaw":
+    "rotate"``) rotates the map about the origin as map_server publishes it.
 ``negate``, ``occupied_thresh``, ``free_thresh``
     Required, as in both ROS versions (there is no load-time default to follow: map_server
-    refuses a YAML without them). ``negate`` is ``0``/``1`` or a boolean; the thresholds lie in
-    ``[0, 1]`` with ``free_thresh < occupied_thresh`` (ROS only checks that when saving).
+    refuses a YAML without them). ``negate`` is ``0``/``1`` or a boolean, quoted or not, as
+    yaml-cpp converts it (``"1"``, ``'yes'``, ``"On"``...); the thresholds lie in
+    ``[0, 1]`` with ``free_thresh < occupied_thresh`` (ROS only checks that when saving). A
+    trinary-looking image (only the grey levels 0, 205 and 254) whose ``free_thresh`` makes
+    the unknown grey 205 free (above 0.196, as Humble's map_saver writes 0.25) gets a warning;
+    the YAML is followed.
 ``mode``
     Optional: ``trinary`` (default), ``scale`` or ``raw``, in any letter case as nav2 accepts.
 
 Other keys are ignored, as ROS ignores them. A number may also be written as a string
 (``5e-2``, which YAML 1.1 reads as a string): yaml-cpp converts such scalars too.
 
-Image: PNG or PGM/PPM/PBM (``P5`` and ``P2``), 8 bits per channel; grey, bilevel, palette,
-grey+alpha, RGB and RGBA. 16-bit and floating-point images are refused; so are images of more
-than :data:`MAX_MAP_CELLS` cells, judged from the header before any pixel is decoded.
+Image: PNG, PGM/PPM/PBM (``P5`` and ``P2``) or BMP (the formats map_saver writes), 8 bits per
+channel: grey, bilevel, palette, grey+alpha, RGB and RGBA; and 16-bit grey (PGM, PNG), scaled
+to 8 bits as GraphicsMagick scales it (``v // 257``). 16-bit colour images are refused (Pillow
+keeps only their high byte, which differs from that scaling), and so are floating-point images
+and images of more than :data:`MAX_MAP_CELLS` cells, judged from the header before any pixel
+is decoded.
 
 Cells, following nav2_map_server:
 
 - The shade of a pixel is the average of its colour channels over 255 (ROS 1, and nav2 up to
-  Humble; nav2 from Jazzy on uses ImageMagick's grey conversion, the same for grey pixels).
+  Humble; nav2 from Jazzy 1.3.7 on takes Rec.601 luma, the same for grey pixels: map_saver
+  writes only grey, so the two differ only on hand-coloured maps; the mean is kept to read
+  maps as ROS 1 and Humble, the most deployed versions, do).
   Occupancy ``p`` is ``1 - shade``, or ``shade`` with ``negate``.
 - ``trinary``: occupied when ``p > occupied_thresh``, free when ``p < free_thresh``, else
   unknown. The comparisons are strict, as in ROS 1 and nav2 up to Humble; nav2 from Jazzy on
@@ -55,6 +70,7 @@ Cells, following nav2_map_server:
 
 from __future__ import annotations
 
+import logging
 import math
 import re
 import warnings
@@ -86,13 +102,30 @@ MAX_YAML_ITEMS = 256
 MAX_YAML_SCALAR = 4096
 """Longest YAML scalar of a map file, in characters (a long image path is a few hundred)."""
 
-IMAGE_FORMATS = ("PNG", "PPM")
-"""Pillow plugins tried (``PPM`` reads PGM and PBM too); no other decoder ever sees the file."""
+IMAGE_FORMATS = ("PNG", "PPM", "BMP")
+"""Pillow plugins tried (``PPM`` reads PGM and PBM too): the formats map_saver writes (bmp, pgm,
+png); no other decoder ever sees the file."""
+
+SIXTEEN_BIT_STEP = 257
+"""A 16-bit sample ``v`` is the 8-bit level ``v // 257``, as GraphicsMagick (nav2 up to Humble)
+scales it (``ScaleQuantumToChar`` of a Q16 build, ``ScaleShortToQuantum`` of a Q8 one)."""
+
+TRINARY_LEVELS = (0, 205, 254)
+"""The grey levels map_saver writes in trinary mode: occupied, unknown, free."""
+
+UNKNOWN_GREY = 205
+"""map_saver's unknown grey: occupancy (255 - 205) / 255 = 0.196078, free under a
+``free_thresh`` above that (Humble's map_saver writes 0.25)."""
 
 REQUIRED = ("image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh")
 """The keys map_server requires, in the order they are checked."""
 
 OPAQUE = 255
+
+YAW_MODES = ("ignore", "rotate")
+"""What the origin's yaw does: nothing, as Nav2 drives a map (default), or rotate the map."""
+
+LOGGER = logging.getLogger(__name__)
 
 _NUMBER = re.compile(r"[-+]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][-+]?\d+)?")
 _YAML_TAG = re.compile(r"constructor for the tag '([^']*)'")
@@ -112,7 +145,7 @@ class MapYaml:
     mode: str
 
 
-def read_map(path: Path, shown: str | None = None) -> OccupancyGrid:
+def read_map(path: Path, shown: str | None = None, yaw: str = "ignore") -> OccupancyGrid:
     """Read a map_server YAML and its image into a classified :class:`OccupancyGrid`.
 
     Parameters
@@ -121,12 +154,23 @@ def read_map(path: Path, shown: str | None = None) -> OccupancyGrid:
         The YAML file (relative paths are taken from the current directory).
     shown
         How the user named the YAML; messages say ``map <its file name>``. Default: ``path``.
+    yaw
+        ``"ignore"`` (the default): the origin's yaw is dropped, as Nav2's static costmap layer
+        and AMCL drop it, with one warning logged when it is not 0; ``"rotate"``: the map is
+        rotated by it about the origin, as map_server publishes it (:data:`YAW_MODES`).
 
     Returns
     -------
     OccupancyGrid
         ``source`` is ``path``, ``image`` the image path resolved against the YAML's folder;
-        ``state`` and ``grey`` are read-only, row 0 at the image top.
+        ``state`` and ``grey`` are read-only, row 0 at the image top; ``origin`` is the pose
+        the planner uses (its yaw 0 when ignored, the file's yaw in ``ignored_yaw``).
+
+    Notes
+    -----
+    Warnings go to this module's logger (the CLI prints them as ``warning:`` lines): the
+    ignored yaw, and a trinary-looking image (only the grey levels 0, 205, 254) whose
+    ``free_thresh`` makes map_saver's unknown grey free, as Humble's map_saver writes it.
 
     Raises
     ------
@@ -143,17 +187,60 @@ def read_map(path: Path, shown: str | None = None) -> OccupancyGrid:
     state, grey = classify(sums, count, alpha, fields)
     state.setflags(write=False)
     grey.setflags(write=False)
+    _warn_unknown_grey_free(state, grey, fields, label)
+    origin, ignored = _planned_origin(fields.origin, yaw, label)
     return OccupancyGrid(
         source=str(path),
         image=str(image_path),
         resolution=fields.resolution,
-        origin=fields.origin,
+        origin=origin,
+        ignored_yaw=ignored,
         state=state,
         grey=grey,
         mode=fields.mode,
         negate=fields.negate,
         occupied_thresh=fields.occupied_thresh,
         free_thresh=fields.free_thresh,
+    )
+
+
+def _planned_origin(
+    origin: tuple[float, float, float], yaw: str, label: str
+) -> tuple[tuple[float, float, float], float]:
+    """``(origin the planner uses, the yaw it ignores)`` for the YAML's ``origin``."""
+    if yaw not in YAW_MODES:
+        raise ValueError(f"yaw must be one of {YAW_MODES}, got {yaw!r}")
+    x, y, angle = origin
+    if yaw == "rotate" or angle == 0:
+        return origin, 0.0
+    LOGGER.warning(
+        "%s: origin yaw %g rad (%.1f degrees) ignored, as Nav2's costmap and AMCL ignore it; "
+        '"map_yaw": "rotate" in the instance plans in map_server\'s rotated frame instead',
+        label,
+        angle,
+        math.degrees(angle),
+    )
+    return (x, y, 0.0), angle
+
+
+def _warn_unknown_grey_free(
+    state: np.ndarray, grey: np.ndarray, fields: MapYaml, label: str
+) -> None:
+    """Warn when a map_saver trinary image's unknown grey reads as free (Humble's 0.25)."""
+    if fields.mode != "trinary":
+        return
+    counts = np.bincount(grey.ravel(), minlength=256)
+    if counts[UNKNOWN_GREY] == 0 or counts.sum() != counts[list(TRINARY_LEVELS)].sum():
+        return
+    unknown = grey == UNKNOWN_GREY
+    if not (state[unknown] == FREE).any():
+        return
+    LOGGER.warning(
+        "%s: free_thresh %g makes the unknown grey 205 of this trinary map free, as Humble's "
+        "map_saver writes it (0.25; fixed from Jazzy 1.3.8); following the YAML: set "
+        "free_thresh: 0.196 to keep unknown space blocked",
+        label,
+        fields.free_thresh,
     )
 
 
@@ -330,15 +417,42 @@ def _origin(value: Any, label: str) -> tuple[float, float, float]:
 
 
 def _negate(value: Any, label: str) -> bool:
-    # nav2 reads an int (any non-zero is true) or else a boolean; 0/1 and booleans cover
-    # every map_saver file, and a 2 or a 0.5 is more likely a mistake than a wish.
+    """``negate`` as nav2 reads it with yaml-cpp: an integer, else a boolean.
+
+    yaml-cpp converts a scalar's text whatever its quoting, so ``"1"`` is 1 and ``'true'`` is
+    true; its booleans are ``y``/``n``, ``yes``/``no``, ``true``/``false``, ``on``/``off`` in
+    lower case, upper case or capitalised (``convert<bool>::decode``). PyYAML already turns
+    the unquoted YAML 1.1 booleans into ``bool``; the rest arrive here as strings.
+    """
+    # nav2 takes any non-zero integer as true; 0/1 and booleans cover every map_saver file,
+    # and a 2 or a 0.5 is more likely a mistake than a wish.
     if isinstance(value, bool):
         return value
+    if isinstance(value, str):
+        if _YAML_CPP_INT.fullmatch(value):
+            value = int(value)
+        elif _flexible_case(value) and value.lower() in YAML_CPP_BOOLS:
+            return YAML_CPP_BOOLS[value.lower()]
     if isinstance(value, int) and value in (0, 1):
         return bool(value)
     raise InstanceError(
         f"{label}: negate must be 0 or 1 (or true/false), got {_short(value)}", "map"
     )
+
+
+YAML_CPP_BOOLS = {
+    **dict.fromkeys(("y", "yes", "true", "on"), True),
+    **dict.fromkeys(("n", "no", "false", "off"), False),
+}
+"""The boolean words of yaml-cpp (``src/convert.cpp``), lower case."""
+
+_YAML_CPP_INT = re.compile(r"[-+]?[0-9]+")
+
+
+def _flexible_case(text: str) -> bool:
+    """yaml-cpp's ``IsFlexibleCase``: all lower, all upper, or capitalised."""
+    rest = text[1:]
+    return text.islower() or text.isupper() or (text[:1].isupper() and rest.islower())
 
 
 def _mode(value: Any, label: str) -> str:
@@ -391,30 +505,51 @@ def _open_image(data: bytes, where: str) -> Image.Image:
             return Image.open(BytesIO(data), formats=IMAGE_FORMATS)
         except Image.UnidentifiedImageError:
             raise InstanceError(
-                f"{where} is not a PNG or PGM image (unknown format or broken header)", "map"
+                f"{where} is not a PNG, PGM or BMP image (unknown format or broken header)",
+                "map",
             ) from None
         except (Image.DecompressionBombError, Image.DecompressionBombWarning) as exc:
             raise InstanceError(f"{where} is too large ({_one_line(exc)})", "map") from None
         except Exception as exc:  # plugins raise SyntaxError, ValueError...
             raise InstanceError(
-                f"{where} is not a PNG or PGM image Pillow can read ({_one_line(exc)})", "map"
+                f"{where} is not a PNG, PGM or BMP image Pillow can read ({_one_line(exc)})",
+                "map",
             ) from None
 
 
 def _check_pixel_type(image: Image.Image, where: str) -> None:
-    """Refuse what is not 8 bits per channel, before decoding."""
+    """Refuse what is neither 8 bits per channel nor 16-bit grey, before decoding."""
     mode = image.mode
     if mode == "F":
         raise InstanceError(f"{where}: floating-point images are not supported", "map")
-    if mode == "I" or mode.startswith("I;") or _stored_as_16_bit(image):
+    if _is_sixteen_bit_grey(image):
+        return
+    if mode == "I" or mode.startswith("I;"):
         raise InstanceError(
-            f"{where}: 16-bit images are not supported (save the map with 8 bits per channel)",
+            f"{where}: integer images (mode {mode}) are not supported; use 8 or 16-bit grey",
+            "map",
+        )
+    if _stored_as_16_bit(image):
+        # Pillow keeps only the high byte of 16-bit colour samples, not GraphicsMagick's
+        # v // 257, so such an image would read differently from nav2 in 1 level of 257.
+        raise InstanceError(
+            f"{where}: 16-bit colour images are not supported (save the map as 16-bit grey "
+            "or with 8 bits per channel)",
             "map",
         )
     if mode not in ("1", "L", "LA", "P", "PA", "RGB", "RGBA", "RGBX"):
         raise InstanceError(
             f"{where}: colour mode {mode} is not supported (use grey, RGB or RGBA)", "map"
         )
+
+
+def _is_sixteen_bit_grey(image: Image.Image) -> bool:
+    """A 16-bit grey PGM (Pillow mode ``I``, samples scaled to 0..65535 from any maxval) or PNG
+    (mode ``I;16``, ``I;16B``...; or ``I`` with a 16-bit raw mode)."""
+    mode = image.mode
+    if mode.startswith("I;16"):
+        return True
+    return mode == "I" and (image.format == "PPM" or _stored_as_16_bit(image))
 
 
 def _stored_as_16_bit(image: Image.Image) -> bool:
@@ -441,7 +576,9 @@ def _check_size(size: tuple[int, int], where: str) -> None:
 
 
 def _channels(image: Image.Image, where: str) -> tuple[np.ndarray, int, np.ndarray | None]:
-    """Colour sums, channel count and alpha of a decoded 8-bit image (see :func:`_read_pixels`)."""
+    """Colour sums, channel count and alpha of a decoded image (see :func:`_read_pixels`)."""
+    if _is_sixteen_bit_grey(image):
+        return _sixteen_bit_grey(image, where)
     if "transparency" in image.info:
         # A tRNS chunk: ImageMagick (nav2) reads it as an alpha channel, so do we.
         image = image.convert("LA" if image.mode in ("1", "L") else "RGBA")
@@ -460,6 +597,19 @@ def _channels(image: Image.Image, where: str) -> tuple[np.ndarray, int, np.ndarr
     sums = pixels[..., :count].sum(axis=2, dtype=np.uint16)
     alpha = pixels[..., -1] if image.mode in ("LA", "RGBA") else None
     return sums, count, alpha
+
+
+def _sixteen_bit_grey(image: Image.Image, where: str) -> tuple[np.ndarray, int, np.ndarray | None]:
+    """A 16-bit grey image as 8-bit levels ``v // 257`` (:data:`SIXTEEN_BIT_STEP`), with the
+    pixels of a PNG's transparent grey (a ``tRNS`` value) as alpha 0."""
+    samples = np.asarray(image).astype(np.int64)
+    if samples.size and (samples.min() < 0 or samples.max() > 0xFFFF):
+        raise InstanceError(f"{where}: samples beyond 16 bits are not supported", "map")
+    alpha = None
+    transparent = image.info.get("transparency")
+    if isinstance(transparent, int):
+        alpha = np.where(samples == transparent, 0, OPAQUE).astype(np.uint8)
+    return (samples // SIXTEEN_BIT_STEP).astype(np.uint16), 1, alpha
 
 
 def classify(

@@ -27,6 +27,8 @@ def instance_to_dict(instance: Instance, base: Path | None = None) -> dict[str, 
         data["map"] = map_path(instance.grid.source, base)
         if instance.unknown_free:
             data["unknown"] = "free"
+        if instance.grid.origin[2] != 0:  # the reader zeroes an ignored yaw
+            data["map_yaw"] = "rotate"
     if instance.boundary is not None:
         data["boundary"] = [list(p) for p in instance.boundary]
     data["obstacles"] = [[list(p) for p in ring] for ring in instance.obstacles]
@@ -60,7 +62,7 @@ def instance_to_json(instance: Instance, base: Path | None = None) -> str:
     lines = ["{", f'  "name": {json.dumps(data["name"])},']
     lines.extend(
         f"  {json.dumps(key)}: {json.dumps(data[key])},"
-        for key in ("map", "unknown")
+        for key in ("map", "unknown", "map_yaw")
         if key in data
     )
     if "boundary" in data:

@@ -177,6 +177,8 @@ def _collection(
         properties["map"] = map_path(instance.grid.source, base)
         if instance.unknown_free:
             properties["unknown"] = "free"
+        if instance.grid.origin[2] != 0:  # the reader zeroes an ignored yaw
+            properties["map_yaw"] = "rotate"
     # "properties" on the collection is a foreign member (RFC 7946 section 6.1): viewers ignore
     # it, the reader takes the instance name and robot radius from it.
     return {"type": "FeatureCollection", "properties": properties, "features": features}
