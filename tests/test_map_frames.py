@@ -136,7 +136,7 @@ def test_an_origin_so_far_that_the_tolerance_swallows_a_cell_is_refused(
 
 
 def rooms_map(folder: Path, yaw: float) -> None:
-    """A 10 x 10 map at 0.1 m (like nav2_map_server's test map, origin [2, 3, yaw]): an
+    """A 10 x 10 map at 0.1 m (as nav2_map_server's test/testmap.yaml, origin [2, 3, yaw]): an
     L-shaped wall, so distances depend on where the cells are."""
     from PIL import Image
 
@@ -208,9 +208,10 @@ def test_the_yaw_is_ignored_as_nav2_does_with_one_warning_line(
     assert instance.grid is not None
     assert instance.grid.origin == (2.0, 3.0, 0.0) and instance.grid.ignored_yaw == 1.0
     np.testing.assert_allclose(distance_matrix(instance).distances, expected, atol=1e-9)
-    # map_server's rotated frame would put this cell 0.83 m away (a radian about the origin).
-    shift = np.hypot(*np.subtract(placed(1.0)[2], placed(0.0)[2]))
-    assert shift == pytest.approx(2 * np.sin(0.5) * np.hypot(*local(*ROOM_CELLS[2])))
+    # nav2's own test map (10 x 10 cells of 0.1 m, origin [2, 3, 1.0]): map_server's rotated
+    # frame puts the top-right cell 1.29 m from where the costmap has it.
+    shift = np.hypot(*np.subtract(placed(1.0)[4], placed(0.0)[4]))
+    assert ROOM_CELLS[4] == (0, 9) and shift == pytest.approx(1.288, abs=1e-3)
     # The CLI says so once, on stderr, and plans.
     out = tmp_path / "plan.json"
     assert main(["solve", str(rooms_instance(turned, same_points)), "-o", str(out)]) == 0
