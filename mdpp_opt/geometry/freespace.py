@@ -270,10 +270,11 @@ def _check_cell_resolved(grid: OccupancyGrid, tolerance: float) -> None:
         return
     x0, y0, _ = grid.origin
     raise InstanceError(
-        f"map {grid.name}: coordinates as far out as origin ({x0:g}, {y0:g}) make the "
-        f"geometry's tolerance {tolerance:.3g} m, more than {MAX_CELL_TOLERANCE:g} of its "
-        f"{grid.resolution:g} m cells, so thin walls would vanish; give the map and its points "
-        "in a frame nearer 0 (for example shifted by the origin)",
+        f"map {grid.name}: coordinates this far from 0 (origin ({x0:g}, {y0:g}) and the "
+        f"instance's points) make the geometry's tolerance {tolerance:.3g} m, more than "
+        f"{MAX_CELL_TOLERANCE:g} of the map's {grid.resolution:g} m cells, so thin walls would "
+        "vanish; give the map and its points in a frame nearer 0 (for example shifted by the "
+        "origin)",
         "map",
     )
 
