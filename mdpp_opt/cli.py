@@ -46,7 +46,7 @@ GENERATE_KINDS = ("convex", "nonconvex", "warehouse")
 """The ``generate --kind`` choices: :data:`mdpp_opt.generate.KINDS`, spelled out because
 importing the generator imports numpy and shapely (tests/test_startup.py checks they agree)."""
 
-PLAN_FORMATS = (".json", ".geojson", ".yaml", ".yml")
+PLAN_FORMATS = (".json", ".geojson", ".yaml", ".yml", ".mcap")
 """``solve -o``: plan JSON, plan GeoJSON, Nav2 waypoints (:mod:`mdpp_opt.writers.nav2`)."""
 MATRIX_FORMATS = (".csv", ".npy")
 FIGURE_FORMATS = (".png", ".svg")
@@ -69,7 +69,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     verbosity = 0
     try:
         parser = build_parser()
-        args = parser.parse_args(argv)
+        args = parser.parse_args(_joined_points(sys.argv[1:] if argv is None else argv))
         verbosity = getattr(args, "verbose", 0)
         from mdpp_opt.progress import reporting
 
@@ -89,6 +89,32 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_OK
     except Exception as exc:  # every other exception is a bug: say so in one line
         return _internal_error(exc, verbosity)
+
+
+_POINT_FLAGS = ("--start", "--end")
+
+
+def _joined_points(argv: Sequence[str]) -> list[str]:
+    """``--start -0.5,-1.2`` as ``--start=-0.5,-1.2``: argparse would take a value that
+    starts with ``-`` for an option, and map coordinates are often negative."""
+    import re
+
+    joined: list[str] = []
+    tokens = list(argv)
+    i = 0
+    while i < len(tokens):
+        token = tokens[i]
+        if (
+            token in _POINT_FLAGS
+            and i + 1 < len(tokens)
+            and re.fullmatch(r"-[\d.][^,\s]*,[^,\s]+", tokens[i + 1])
+        ):
+            joined.append(f"{token}={tokens[i + 1]}")
+            i += 2
+            continue
+        joined.append(token)
+        i += 1
+    return joined
 
 
 def _internal_error(exc: Exception, verbosity: int) -> int:
@@ -126,11 +152,18 @@ def build_parser() -> argparse.ArgumentParser:
         description="Plan the shortest route through every task; print a summary.",
         epilog=(
             "examples:\n  mdpp solve instances/warehouse.json -o plan.json --plot plan.png\n"
-            "  mdpp solve instances/warehouse.json -o plan.json -o route.yaml -o plan.geojson"
+            "  mdpp solve instances/warehouse.json -o plan.json -o route.yaml -o plan.geojson\n"
+            "  mdpp solve --map map.yaml --tasks saved.yaml --start 0.5,-1.2 -o route.yaml"
         ),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    _instance_argument(solve)
+    solve.add_argument(
+        "instance",
+        metavar="INSTANCE",
+        nargs="?",
+        help="instance file (.json, .geojson, .tsp); or build one with --map, --tasks, --start",
+    )
+    _flag_instance_arguments(solve)
     solve.add_argument(
         "-o",
         "--output",
@@ -138,7 +171,8 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="FILE",
         help=(
             "write the plan; give it again for more files (all written or none): .json plan "
-            "JSON, .geojson plan GeoJSON, .yaml/.yml Nav2 waypoints (RViz Nav2 panel)"
+            "JSON, .geojson plan GeoJSON, .yaml/.yml Nav2 waypoints (RViz Nav2 panel), "
+            ".mcap ROS 2 bag (/plan, /waypoints, /map)"
         ),
     )
     solve.add_argument(
@@ -242,6 +276,36 @@ def _instance_argument(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _flag_instance_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--map``, ``--tasks``, ``--start`` ...: an instance made of flags instead of a file."""
+    group = parser.add_argument_group("an instance from flags (instead of INSTANCE)")
+    group.add_argument("--map", metavar="MAP.yaml", help="map_server YAML of the map")
+    group.add_argument(
+        "--tasks",
+        metavar="FILE",
+        help="the tasks: the RViz Nav2 panel's saved waypoints (.yaml) or a CSV of x,y[,id]",
+    )
+    group.add_argument("--start", type=_xy, metavar="X,Y", help="where the robot starts")
+    group.add_argument("--end", type=_xy, metavar="X,Y", help="where it ends (default: start)")
+    group.add_argument(
+        "--robot-radius", type=_radius, default=None, metavar="R", help="robot radius (m)"
+    )
+    group.add_argument("--name", metavar="NAME", help="the instance's name (default: the map's)")
+
+
+FLAG_INSTANCE = ("map", "tasks", "start", "end", "robot_radius", "name")
+"""The flags that build an instance (:func:`_flag_instance_arguments`)."""
+
+
+def _xy(text: str) -> tuple[float, float]:
+    parts = text.split(",")
+    try:
+        x, y = (float(part) for part in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected X,Y (two numbers), got {text!r}") from None
+    return (x, y)
+
+
 def _time_limit_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--time-limit",
@@ -306,11 +370,39 @@ def _load(args: argparse.Namespace) -> Instance:
     """The instance file, made a fleet by ``--robots N`` / ``--objective`` when given."""
     from mdpp_opt.readers import load_instance
 
-    instance = load_instance(args.instance)
+    if getattr(args, "tasks", None) is not None or getattr(args, "map", None) is not None:
+        instance = _flag_instance(args)
+    elif args.instance is None:
+        raise UsageError(
+            "mdpp solve: give an INSTANCE file, or --map MAP.yaml --tasks FILE --start X,Y"
+        )
+    else:
+        instance = load_instance(args.instance)
     robots, objective = getattr(args, "robots", None), getattr(args, "objective", None)
     if robots is None and objective is None:
         return instance
     return instance.as_fleet(robots, objective)
+
+
+def _flag_instance(args: argparse.Namespace) -> Instance:
+    """The instance ``--map``, ``--tasks``, ``--start`` ... describe (``INSTANCE`` absent)."""
+    from mdpp_opt.readers.flag_instance import instance_from_flags
+
+    if args.instance is not None:
+        raise UsageError(
+            "mdpp solve: give an INSTANCE file or --map/--tasks/--start, not both"
+        )
+    for flag in ("map", "tasks", "start"):
+        if getattr(args, flag) is None:
+            raise UsageError(f"mdpp solve: an instance from flags needs --{flag}")
+    return instance_from_flags(
+        map_yaml=args.map,
+        tasks=args.tasks,
+        start=args.start,
+        end=args.end,
+        robot_radius=args.robot_radius,
+        name=args.name,
+    )
 
 
 def _fleet_arguments(parser: argparse.ArgumentParser) -> None:
@@ -374,7 +466,7 @@ def _check_solve_outputs(args: argparse.Namespace) -> None:
         _check_output(path, PLAN_FORMATS, "plan file")
     _check_output(args.plot, FIGURE_FORMATS, "figure file")
     for path in plans:
-        if _same_file(path, args.instance):
+        if args.instance is not None and _same_file(path, args.instance):
             raise UsageError(f"plan file {path!r} is the instance file itself")
     named = [*plans, *([args.plot] if args.plot else [])]
     for i, path in enumerate(named):
@@ -390,14 +482,11 @@ def _refuse_map_files(plans: Sequence[str], instance: Instance) -> None:
     both as given and against the instance's folder (instance files name maps relative to
     themselves), so whichever the reader kept, the map is protected.
     """
-    grid = instance.grid
-    if grid is None:
-        return
-    folder = Path(instance.source).parent if instance.source else Path()
-    inputs = [grid.source, str(folder / grid.source), grid.image]
+    inputs = instance.input_files()
     for path in plans:
-        if any(_same_file(path, used) for used in inputs):
-            raise UsageError(f"plan file {path!r} is the map file {grid.name!r} itself")
+        for used in inputs:
+            if _same_file(path, used):
+                raise UsageError(f"plan file {path!r} is the input file {Path(used).name!r} itself")
 
 
 def _plan_outputs(args: argparse.Namespace, instance: Instance, plan: Plan) -> list[Output]:
@@ -405,7 +494,7 @@ def _plan_outputs(args: argparse.Namespace, instance: Instance, plan: Plan) -> l
     outputs: list[Output] = []
     # By extension and folder: "-o a.json -o b.json" renders once (a GeoJSON plan of a map
     # instance names the map relative to its own folder).
-    rendered: dict[tuple[str, Path], str] = {}
+    rendered: dict[tuple[str, Path], str | bytes] = {}
     for path in args.output or []:
         suffix, folder = Path(path).suffix.lower(), Path(path).parent
         if suffix in (".yaml", ".yml") and instance.fleet:
@@ -428,8 +517,12 @@ def _fleet_waypoint_files(path: str, plan: FleetPlan, instance: Instance) -> lis
     return [(name, text) for name, (_, text) in zip(names, files, strict=True)]
 
 
-def _render_plan(plan: Plan, instance: Instance, suffix: str, folder: Path) -> str:
-    """The plan file's text for an extension in :data:`PLAN_FORMATS`, to go in ``folder``."""
+def _render_plan(plan: Plan, instance: Instance, suffix: str, folder: Path) -> str | bytes:
+    """The plan file's content for an extension in :data:`PLAN_FORMATS`, to go in ``folder``."""
+    if suffix == ".mcap":
+        from mdpp_opt.writers.ros2_bag import plan_to_mcap
+
+        return plan_to_mcap(plan, instance)
     if suffix == ".geojson":
         from mdpp_opt.writers.plan_geojson import plan_to_geojson
 
@@ -540,7 +633,10 @@ def _format_timings(timings: Mapping[str, float]) -> str:
 
 
 def _where_planned(instance: Instance) -> str:
-    """``7 obstacles``, ``map depot.yaml`` or ``map depot.yaml and 2 obstacles``."""
+    """``7 obstacles``, ``map depot.yaml``, ``map depot.yaml and 2 obstacles`` or
+    ``route graph site.geojson``."""
+    if instance.graph is not None:
+        return f"route graph {instance.graph.name}"
     where = f"{len(instance.obstacles)} obstacles"
     if instance.grid is None:
         return where

@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     from mdpp_opt.occupancy import OccupancyGrid
+    from mdpp_opt.readers.route_graph import RouteGraph
 
 Point = tuple[float, float]
 Ring = tuple[Point, ...]
@@ -19,12 +20,22 @@ def format_point(point: Point) -> str:
     return "({:g}, {:g})".format(*point)
 
 
+Quaternion = tuple[float, float, float, float]
+"""``(w, x, y, z)``, as Nav2's waypoint files write orientations."""
+
+
 @dataclass(frozen=True)
 class Task:
-    """One destination point; ``id`` is the user's label, if the file gave one."""
+    """One destination point; ``id`` is the user's label, if the file gave one.
+
+    ``orientation`` is the unit quaternion the user set for the robot at this task (a waypoint
+    saved by the RViz Nav2 panel: facing a shelf, say), kept for the Nav2 and bag outputs;
+    ``None`` when the task is a bare point.
+    """
 
     xy: Point
     id: str | None = None
+    orientation: Quaternion | None = None
 
 
 @dataclass(frozen=True)
@@ -97,6 +108,15 @@ class Instance:
         robots whose route is not closed (:attr:`terminals`).
     objective
         What a fleet minimises (:data:`OBJECTIVES`); one robot has no choice.
+    graph
+        A nav2_route graph the robot moves along instead of free space (then there are no
+        obstacles, boundary, map or radius), or ``None``.
+    graph_nodes
+        For a graph instance: ``(point, node index)`` for every terminal position, the node
+        each terminal stands at (:meth:`graph_node`).
+    task_file
+        The file the tasks were read from when it is not the instance file (the RViz panel's
+        saved waypoints, a CSV), so that no output overwrites it.
     """
 
     name: str
@@ -111,7 +131,30 @@ class Instance:
     unknown_free: bool = False
     robots: tuple[Robot, ...] = ()
     objective: str = "makespan"
+    graph: RouteGraph | None = field(default=None, compare=False)
+    graph_nodes: tuple[tuple[Point, int], ...] = ()
+    task_file: str | None = field(default=None, compare=False)
     source: str | None = field(default=None, compare=False)
+
+    def graph_node(self, point: Point) -> int:
+        """The graph node index the terminal at ``point`` stands at (graph instances)."""
+        for where, node in self.graph_nodes:
+            if where == point:
+                return node
+        raise KeyError(f"no graph node recorded for the terminal at {format_point(point)}")
+
+    def input_files(self) -> tuple[str, ...]:
+        """Every file this instance was read from besides the instance file itself (map YAML
+        and image, route graph, task file), for refusing outputs that would overwrite one."""
+        files: list[str] = []
+        folder = _folder(self.source)
+        if self.grid is not None:
+            files += [self.grid.source, _joined(folder, self.grid.source), self.grid.image]
+        if self.graph is not None:
+            files += [self.graph.source, _joined(folder, self.graph.source)]
+        if self.task_file is not None:
+            files += [self.task_file, _joined(folder, self.task_file)]
+        return tuple(files)
 
     def as_fleet(self, robots: int | None = None, objective: str | None = None) -> Instance:
         """This instance with ``robots`` robots made of its start and end (``robot 0``, ...:
@@ -215,3 +258,15 @@ class Instance:
             return f"{self.robots[index].name} start"
         open_robots = [robot for robot in self.robots if not robot.closed]
         return f"{open_robots[index - first - t].name} end"
+
+
+def _folder(source: str | None) -> str:
+    import os
+
+    return os.path.dirname(source) if source else ""
+
+
+def _joined(folder: str, path: str) -> str:
+    import os
+
+    return os.path.join(folder, path)

@@ -19,12 +19,18 @@ Stop = int | str
 
 @dataclass(frozen=True)
 class Leg:
-    """The stretch of path between two consecutive stops."""
+    """The stretch of path between two consecutive stops.
+
+    On a route graph, ``nodes`` and ``edges`` are the graph's own ids along the leg (what
+    nav2_route's ComputeAndTrackRoute takes and drives); ``None`` elsewhere.
+    """
 
     origin: Stop
     target: Stop
     length: float
     path: tuple[Point, ...]
+    nodes: tuple[int, ...] | None = None
+    edges: tuple[int, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -106,7 +112,7 @@ def build_plan(
     lengths = np.asarray(cost[steps[:-1], steps[1:]], dtype=float).tolist()
     for (a, b), leg_length in zip(itertools.pairwise(sequence), lengths, strict=True):
         points = [(float(x), float(y)) for x, y in matrix.path(a, b)]
-        legs.append(Leg(_stop(a, k), _stop(b, k), leg_length, tuple(points)))
+        legs.append(Leg(_stop(a, k), _stop(b, k), leg_length, tuple(points), *_ids(matrix, a, b)))
         path.extend(points if not path else points[1:])
     if not path:
         path = [tuple(map(float, matrix.terminals[0]))]
@@ -125,6 +131,12 @@ def build_plan(
         legs=tuple(legs),
         timings=timings,
     )
+
+
+def _ids(matrix: object, a: int, b: int) -> tuple[tuple[int, ...], tuple[int, ...]] | tuple[()]:
+    """The graph's node and edge ids along the leg, when F is over a route graph."""
+    leg_ids = getattr(matrix, "leg_ids", None)
+    return leg_ids(a, b) if leg_ids is not None else ()
 
 
 def _stop(index: int, k: int) -> Stop:
@@ -238,7 +250,9 @@ def build_fleet_plan(
             points = [(float(x), float(y)) for x, y in matrix.path(a, b)]
             origin = "start" if position == 0 else a - first_task
             target = "end" if position == len(sequence) - 2 else b - first_task
-            legs.append(Leg(origin, target, float(cost[a, b]), tuple(points)))
+            legs.append(
+                Leg(origin, target, float(cost[a, b]), tuple(points), *_ids(matrix, a, b))
+            )
             path.extend(points if not path else points[1:])
         if not path:
             path = [tuple(map(float, matrix.terminals[sequence[0]]))]

@@ -7,7 +7,8 @@ no global figure state is kept between calls (the CLI and tests draw many figure
 What is drawn, back to front: the map image of an occupancy-grid instance (its grey levels,
 placed by origin, resolution and yaw), the workspace boundary, the robot's configuration-space
 outline (obstacles inflated, boundary shrunk) when it has a radius, the obstacles, the path, the
-tasks, then start and end. Styles scale with the number of tasks so that a 1,000-task map stays
+tasks, then start and end; a route-graph instance shows its edges (arrow heads where they
+lead) and nodes instead of obstacles. Styles scale with the number of tasks so that a 1,000-task map stays
 readable: markers shrink, the line thins, tasks are coloured by visiting order and only every
 n-th one is labelled.
 """
@@ -34,6 +35,7 @@ from matplotlib.transforms import Affine2D
 from mdpp_opt.instance import Instance
 from mdpp_opt.occupancy import OccupancyGrid
 from mdpp_opt.plan import FleetPlan, Plan
+from mdpp_opt.readers.route_graph import RouteGraph
 
 logger = logging.getLogger(__name__)
 
@@ -60,6 +62,7 @@ _PATH = "#1d4ed8"
 _TASK = "#f59e0b"
 _START = "#16a34a"
 _END = "#dc2626"
+_GRAPH = "#a3a3a3"
 _MAP_ZORDER = 1.0
 """Above the axes' grid lines (0.5), below everything drawn (the boundary is 4.5)."""
 
@@ -164,6 +167,9 @@ def plot_instance(instance: Instance, plan: Plan | FleetPlan | None = None) -> F
             )
         )
 
+    if instance.graph is not None:
+        handles.append(_draw_graph(ax, instance.graph))
+
     for ring in instance.obstacles:
         ax.fill(
             *np.asarray(ring, dtype=float).T,
@@ -262,6 +268,8 @@ def _extent(instance: Instance, plan: Plan | FleetPlan | None) -> tuple[float, f
         points.extend(instance.boundary)
     for ring in instance.obstacles:
         points.extend(ring)
+    if instance.graph is not None:
+        points.extend(map(tuple, instance.graph.xy))
     if isinstance(plan, FleetPlan):
         points.extend(p for route in plan.routes for p in route.path)
     elif plan is not None:
@@ -383,6 +391,34 @@ def _draw_outline(ax: object, instance: Instance, region: object) -> None:
         )
         patch.set_gid(MARGIN_GID)
         ax.add_patch(patch)  # type: ignore[attr-defined]
+
+
+def _draw_graph(ax: object, graph: RouteGraph) -> object:
+    """The route graph's edges, faint, each with a small arrow head at its end (one-way
+    corridors show one head, two-way ones a head at each end); its nodes as dots."""
+    from matplotlib.collections import LineCollection
+
+    segments = np.stack([graph.xy[graph.tails], graph.xy[graph.heads]], axis=1)
+    ax.add_collection(  # type: ignore[attr-defined]
+        LineCollection(segments, colors=_GRAPH, linewidths=0.9, zorder=2)
+    )
+    heads = segments[:, 1] - 0.12 * (segments[:, 1] - segments[:, 0])
+    ax.quiver(  # type: ignore[attr-defined]
+        heads[:, 0],
+        heads[:, 1],
+        segments[:, 1, 0] - heads[:, 0],
+        segments[:, 1, 1] - heads[:, 1],
+        angles="xy",
+        scale_units="xy",
+        scale=1,
+        color=_GRAPH,
+        width=0.002,
+        headwidth=5,
+        headlength=6,
+        zorder=2,
+    )
+    ax.scatter(*graph.xy.T, s=6, color=_GRAPH, zorder=2.1)  # type: ignore[attr-defined]
+    return Line2D([], [], color=_GRAPH, linewidth=0.9, label=f"route graph {graph.name}")
 
 
 def _compound_path(polygon: shapely.Polygon) -> MplPath:

@@ -9,7 +9,11 @@ The CLI installs one of two handlers on the package logger for the length of a c
 
 - ``--verbose``: every INFO record (``-vv``: DEBUG too), timestamped, on stderr;
 - otherwise, when stderr is a terminal and ``--quiet`` is not given: stage lines only, as
-  ``mdpp: building visibility graph...``. Redirected or piped stderr stays clean.
+  ``mdpp: building visibility graph...``. Redirected or piped stderr stays clean of them.
+
+Warnings (a terminal moved onto a route graph's node, say) are for the user whatever the
+stream: without ``--verbose`` they are written as ``warning: <message>`` lines
+(:class:`WarningHandler`), on a terminal or not, ``--quiet`` or not.
 """
 
 from __future__ import annotations
@@ -43,6 +47,21 @@ class StageHandler(logging.Handler):
             return
         try:
             self.stream.write(f"mdpp: {record.getMessage()}\n")
+            self.stream.flush()
+        except Exception:  # a closed terminal must not break the run
+            self.handleError(record)
+
+
+class WarningHandler(logging.Handler):
+    """Writes WARNING (and worse) records as ``warning: <message>`` lines."""
+
+    def __init__(self, stream: TextIO) -> None:
+        super().__init__(logging.WARNING)
+        self.stream = stream
+
+    def emit(self, record: logging.LogRecord) -> None:
+        try:
+            self.stream.write(f"warning: {record.getMessage()}\n")
             self.stream.flush()
         except Exception:  # a closed terminal must not break the run
             self.handleError(record)
@@ -84,15 +103,19 @@ def reporting(
     elif not quiet and is_terminal(out):
         handler = StageHandler(out)
         level = logging.INFO
-    if handler is None:
-        yield
-        return
+    handlers: list[logging.Handler] = [] if handler is None else [handler]
+    if verbosity <= 0:
+        handlers.append(WarningHandler(out))
+        level = level or logging.WARNING
     previous = logger.level
-    handler.setLevel(level)
-    logger.addHandler(handler)
+    if handler is not None:
+        handler.setLevel(level)
+    for each in handlers:
+        logger.addHandler(each)
     logger.setLevel(level)
     try:
         yield
     finally:
-        logger.removeHandler(handler)
+        for each in handlers:
+            logger.removeHandler(each)
         logger.setLevel(previous)

@@ -115,6 +115,11 @@ def distance_matrix(
     UnreachableError
         Naming the first terminal that cannot be reached from the start.
     """
+    if instance.graph is not None:
+        # A route graph: the robot drives its edges, there is no free space to build.
+        from mdpp_opt.geometry.graph_distances import graph_distance_matrix
+
+        return graph_distance_matrix(instance, timings)  # type: ignore[return-value]
     started = time.perf_counter()
     free = free if free is not None else free_space_of(instance)
     free_done = time.perf_counter()

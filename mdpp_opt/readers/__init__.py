@@ -55,7 +55,7 @@ def load_instance(path: str | os.PathLike[str], check: bool = True) -> Instance:
             "file",
         )
     instance = _with_source(instance, str(file))
-    if check:
+    if check and instance.graph is None:  # a graph's terminals are its nodes by construction
         from mdpp_opt.geometry.freespace import free_space_of
 
         free_space_of(instance)

@@ -32,7 +32,12 @@ KNOWN_KEYS = {
     "tasks",
     "robots",
     "objective",
+    "graph",
 }
+
+TASK_FILE_KEYS = ("nav2", "csv")
+"""``"tasks": {"nav2": "saved.yaml"}`` or ``{"csv": "tasks.csv"}``: the tasks in a file of
+their own (:mod:`mdpp_opt.readers.task_files`), relative to the instance file."""
 
 
 def instance_from_mapping(
@@ -73,6 +78,12 @@ def instance_from_mapping(
         raise InstanceError("instance has no 'start' (nor 'robots')", "start")
     if "tasks" not in data:
         raise InstanceError("instance has no 'tasks'", "tasks")
+    graph = graph_nodes = None
+    if data.get("graph") is not None:
+        from mdpp_opt.readers.graph_terminals import read_graph_of, resolve_terminals
+
+        graph = read_graph_of(data, base)
+        data, graph_nodes = resolve_terminals(data, graph)
     name = data.get("name", default_name)
     if not isinstance(name, str):
         raise InstanceError("name must be a string", "name")
@@ -82,7 +93,11 @@ def instance_from_mapping(
         end = parse_point(data["end"], "end") if data.get("end") is not None else start
     else:
         start, end = robots[0].start, robots[0].end
-    tasks = _parse_tasks(data["tasks"])
+    task_file = None
+    if isinstance(data["tasks"], Mapping):
+        tasks, task_file = _tasks_from_file(data["tasks"], base)
+    else:
+        tasks = _parse_tasks(data["tasks"])
     obstacles_raw = data.get("obstacles", [])
     if not isinstance(obstacles_raw, list):
         raise InstanceError("obstacles must be a list of polygons", "obstacles")
@@ -97,7 +112,7 @@ def instance_from_mapping(
     has_map = data.get("map") is not None
     unknown_free = parse_unknown(data.get("unknown"), has_map)
     grid = parse_map(data["map"], base) if has_map else None
-    return Instance(
+    instance = Instance(
         name=name,
         start=start,
         end=end,
@@ -109,7 +124,34 @@ def instance_from_mapping(
         unknown_free=unknown_free,
         robots=robots or (),
         objective=objective,
+        task_file=task_file,
     )
+    if graph is not None:
+        from mdpp_opt.readers.graph_terminals import on_graph
+
+        instance = on_graph(instance, graph, graph_nodes)
+    return instance
+
+
+def _tasks_from_file(raw: Mapping[str, Any], base: Path | None) -> tuple[tuple[Task, ...], str]:
+    """``{"nav2": "saved.yaml"}`` / ``{"csv": "tasks.csv"}``: the tasks of that file."""
+    keys = sorted(raw)
+    if len(keys) != 1 or keys[0] not in TASK_FILE_KEYS:
+        raise InstanceError(
+            "tasks must be a list of points, or {\"nav2\": FILE} or {\"csv\": FILE}", "tasks"
+        )
+    value = raw[keys[0]]
+    if not isinstance(value, str) or not value.strip():
+        raise InstanceError(f"tasks {keys[0]} must be a file name", "tasks")
+    from mdpp_opt.readers.task_files import read_task_file
+
+    given = Path(value)
+    path = given if given.is_absolute() or base is None else base / given
+    if keys[0] == "nav2" and path.suffix.lower() not in (".yaml", ".yml"):
+        raise InstanceError(f"tasks nav2 file {value!r} must end in .yaml", "tasks")
+    if keys[0] == "csv" and path.suffix.lower() != ".csv":
+        raise InstanceError(f"tasks csv file {value!r} must end in .csv", "tasks")
+    return read_task_file(path, value), str(path)
 
 
 def _parse_tasks(raw: Any) -> tuple[Task, ...]:

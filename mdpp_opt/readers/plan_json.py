@@ -238,7 +238,20 @@ def _leg(raw: Any, index: int) -> Leg:
         _stop(raw["to"], where),
         parse_number(raw["length"], f"{where} length"),
         _points(raw["path"], f"{where} path"),
+        _ids(raw.get("nodes"), f"{where} nodes"),
+        _ids(raw.get("edges"), f"{where} edges"),
     )
+
+
+def _ids(raw: Any, where: str) -> tuple[int, ...] | None:
+    """A route-graph leg's node or edge ids (absent on other plans)."""
+    if raw is None:
+        return None
+    if not isinstance(raw, list) or not all(
+        isinstance(i, int) and not isinstance(i, bool) for i in raw
+    ):
+        raise InstanceError(f"{where} must be a list of whole numbers", "plan")
+    return tuple(raw)
 
 
 def _stop(raw: Any, where: str) -> Stop:

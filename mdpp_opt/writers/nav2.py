@@ -28,7 +28,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from mdpp_opt.instance import Instance, Point
-from mdpp_opt.plan import FleetPlan, Leg, Plan, Stop
+from mdpp_opt.plan import FleetPlan, Leg, Plan, RoutePlan, Stop
 
 
 @dataclass(frozen=True)
@@ -41,15 +41,22 @@ class Waypoint:
         Position in metres.
     yaw
         Heading in radians, counter-clockwise from the x axis, in ``(-pi, pi]``.
+    orientation
+        The unit quaternion ``(w, x, y, z)`` the user gave this waypoint, kept as it is
+        (``None``: face along ``yaw``).
     """
 
     x: float
     y: float
     yaw: float
+    orientation: tuple[float, float, float, float] | None = None
 
     @property
     def quaternion(self) -> tuple[float, float, float, float]:
-        """``(w, x, y, z)`` of the rotation by ``yaw`` about the z axis (a unit quaternion)."""
+        """``(w, x, y, z)``: the waypoint's own :attr:`orientation` when it has one (a task
+        from the RViz panel's saved file), else the rotation by ``yaw`` about the z axis."""
+        if self.orientation is not None:
+            return self.orientation
         half = 0.5 * self.yaw
         # "+ 0.0" turns -0.0 into 0.0: the same rotation, without a sign that puzzles readers.
         return (math.cos(half) + 0.0, 0.0, 0.0, math.sin(half) + 0.0)
@@ -95,7 +102,23 @@ def plan_waypoints(plan: Plan, instance: Instance) -> tuple[Waypoint, ...]:
             f"{len(instance.tasks)} tasks once each"
         )
     points = [instance.tasks[i].xy for i in plan.order] + [instance.end]
-    return route_waypoints(plan.order, plan.legs, points)
+    return _own_orientations(route_waypoints(plan.order, plan.legs, points), plan.order, instance)
+
+
+def _own_orientations(
+    waypoints: tuple[Waypoint, ...], order: Sequence[int], instance: Instance
+) -> tuple[Waypoint, ...]:
+    """``waypoints`` (tasks in ``order``, then the end) with each task's own orientation, where
+    the task list gave one (the RViz panel's saved waypoints: the user set it, e.g. facing a
+    shelf); the others keep the route's heading."""
+    from dataclasses import replace
+
+    kept = list(waypoints)
+    for position, task in enumerate(order):
+        own = instance.tasks[task].orientation
+        if own is not None:
+            kept[position] = replace(kept[position], orientation=own)
+    return tuple(kept)
 
 
 def fleet_plan_to_nav2(plan: FleetPlan, instance: Instance) -> list[tuple[str, str]]:
@@ -109,6 +132,25 @@ def fleet_plan_to_nav2(plan: FleetPlan, instance: Instance) -> list[tuple[str, s
     ValueError
         If the plan's routes do not fit ``instance`` (robots, tasks once each, legs).
     """
+    return [
+        (robot.id, waypoints_to_yaml(waypoints, f"{instance.name}, {robot.name}"))
+        for robot, (_, waypoints) in zip(
+            instance.robots, route_waypoints_of(plan, instance), strict=True
+        )
+    ]
+
+
+def route_waypoints_of(
+    plan: FleetPlan, instance: Instance
+) -> list[tuple[RoutePlan, tuple[Waypoint, ...]]]:
+    """Every robot's route with its waypoints (its tasks in its order, then its end), in robot
+    order, as :func:`fleet_plan_to_nav2` writes them.
+
+    Raises
+    ------
+    ValueError
+        If the plan's routes do not fit ``instance`` (robots, tasks once each, legs).
+    """
     if [route.robot for route in plan.routes] != [robot.id for robot in instance.robots]:
         raise ValueError("the plan's robots are not the instance's robots")
     done = sorted(task for route in plan.routes for task in route.order)
@@ -116,12 +158,12 @@ def fleet_plan_to_nav2(plan: FleetPlan, instance: Instance) -> list[tuple[str, s
         raise ValueError(
             f"the plan's routes do not visit the {len(instance.tasks)} tasks once each"
         )
-    files = []
+    routes = []
     for robot, route in zip(instance.robots, plan.routes, strict=True):
         points = [instance.tasks[i].xy for i in route.order] + [robot.end]
         waypoints = route_waypoints(route.order, route.legs, points)
-        files.append((robot.id, waypoints_to_yaml(waypoints, f"{instance.name}, {robot.name}")))
-    return files
+        routes.append((route, _own_orientations(waypoints, route.order, instance)))
+    return routes
 
 
 def robot_file_names(path: str, robots: Sequence[str]) -> list[str]:
@@ -264,5 +306,6 @@ __all__ = [
     "plan_waypoints",
     "robot_file_names",
     "route_waypoints",
+    "route_waypoints_of",
     "waypoints_to_yaml",
 ]

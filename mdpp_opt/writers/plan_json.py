@@ -54,15 +54,22 @@ def fleet_plan_to_dict(plan: FleetPlan) -> dict[str, Any]:
 
 
 def legs_to_list(legs: Sequence[Leg]) -> list[dict[str, Any]]:
-    return [
-        {
+    """The legs as JSON objects; on a route graph each also lists its ``nodes`` and ``edges``
+    (the graph's ids along it)."""
+    rows = []
+    for leg in legs:
+        row: dict[str, Any] = {
             "from": leg.origin,
             "to": leg.target,
             "length": leg.length,
             "path": [list(p) for p in leg.path],
         }
-        for leg in legs
-    ]
+        if leg.nodes is not None:
+            row["nodes"] = list(leg.nodes)
+        if leg.edges is not None:
+            row["edges"] = list(leg.edges)
+        rows.append(row)
+    return rows
 
 
 def plan_to_json(plan: Plan | FleetPlan) -> str:
