@@ -389,9 +389,7 @@ def _flag_instance(args: argparse.Namespace) -> Instance:
     from mdpp_opt.readers.flag_instance import instance_from_flags
 
     if args.instance is not None:
-        raise UsageError(
-            "mdpp solve: give an INSTANCE file or --map/--tasks/--start, not both"
-        )
+        raise UsageError("mdpp solve: give an INSTANCE file or --map/--tasks/--start, not both")
     for flag in ("map", "tasks", "start"):
         if getattr(args, flag) is None:
             raise UsageError(f"mdpp solve: an instance from flags needs --{flag}")

@@ -250,9 +250,7 @@ def build_fleet_plan(
             points = [(float(x), float(y)) for x, y in matrix.path(a, b)]
             origin = "start" if position == 0 else a - first_task
             target = "end" if position == len(sequence) - 2 else b - first_task
-            legs.append(
-                Leg(origin, target, float(cost[a, b]), tuple(points), *_ids(matrix, a, b))
-            )
+            legs.append(Leg(origin, target, float(cost[a, b]), tuple(points), *_ids(matrix, a, b)))
             path.extend(points if not path else points[1:])
         if not path:
             path = [tuple(map(float, matrix.terminals[sequence[0]]))]

@@ -8,7 +8,9 @@ What is drawn, back to front: the map image of an occupancy-grid instance (its g
 placed by origin, resolution and yaw), the workspace boundary, the robot's configuration-space
 outline (obstacles inflated, boundary shrunk) when it has a radius, the obstacles, the path, the
 tasks, then start and end; a route-graph instance shows its edges (arrow heads where they
-lead) and nodes instead of obstacles. Styles scale with the number of tasks so that a 1,000-task map stays
+lead) and nodes instead of obstacles.
+
+Styles scale with the number of tasks so that a 1,000-task map stays
 readable: markers shrink, the line thins, tasks are coloured by visiting order and only every
 n-th one is labelled.
 """

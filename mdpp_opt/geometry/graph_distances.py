@@ -16,6 +16,7 @@ every bound, as a bound only ever lower-bounds the arcs a route takes.
 
 from __future__ import annotations
 
+import itertools
 import time
 from dataclasses import dataclass, field
 
@@ -63,9 +64,7 @@ class GraphDistanceMatrix:
     source_row: np.ndarray
     arc_edges: dict[tuple[int, int], int]
     edges: int = 0
-    _chains: dict[tuple[int, int], list[int]] = field(
-        default_factory=dict, init=False, repr=False
-    )
+    _chains: dict[tuple[int, int], list[int]] = field(default_factory=dict, init=False, repr=False)
 
     def __post_init__(self) -> None:
         for array in (self.terminals, self.distances, self.terminal_nodes, self.predecessors):
@@ -106,8 +105,7 @@ class GraphDistanceMatrix:
         chain = self.node_chain(i, j)
         nodes = tuple(int(self.graph.node_ids[n]) for n in chain)
         edges = tuple(
-            int(self.graph.edge_ids[self.arc_edges[a, b]])
-            for a, b in zip(chain[:-1], chain[1:], strict=True)
+            int(self.graph.edge_ids[self.arc_edges[a, b]]) for a, b in itertools.pairwise(chain)
         )
         return nodes, edges
 
@@ -131,9 +129,7 @@ def graph_distance_matrix(
     adjacency, arc_edges = _adjacency(graph)
     graph_done = time.perf_counter()
     labels = tuple(instance.terminal_label(i) for i in range(len(instance.terminals)))
-    nodes = np.asarray(
-        [instance.graph_node(point) for point in instance.terminals], dtype=np.int64
-    )
+    nodes = np.asarray([instance.graph_node(point) for point in instance.terminals], dtype=np.int64)
     sources, source_row = np.unique(nodes, return_inverse=True)
     from_sources, predecessors = dijkstra(
         adjacency, directed=True, indices=sources, return_predecessors=True
@@ -183,7 +179,9 @@ def _adjacency(graph: RouteGraph) -> tuple[csr_array, dict[tuple[int, int], int]
 
 def _two_way(graph: RouteGraph) -> bool:
     """Whether every edge has a reverse edge of exactly its length (then F is symmetric)."""
-    forward = set(zip(graph.tails.tolist(), graph.heads.tolist(), graph.lengths.tolist()))
+    forward = set(
+        zip(graph.tails.tolist(), graph.heads.tolist(), graph.lengths.tolist(), strict=True)
+    )
     return all((b, a, w) in forward for a, b, w in forward if a != b)
 
 

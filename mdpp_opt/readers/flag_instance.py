@@ -41,10 +41,9 @@ def instance_from_flags(
     InstanceError
         As for an instance file: naming the offending element.
     """
+    from mdpp_opt.errors import InstanceError
     from mdpp_opt.geometry.freespace import free_space_of
     from mdpp_opt.readers.json_instance import instance_from_mapping
-
-    from mdpp_opt.errors import InstanceError
 
     suffix = Path(tasks).suffix.lower()
     if suffix not in (".yaml", ".yml", ".csv"):

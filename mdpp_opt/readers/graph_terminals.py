@@ -37,8 +37,7 @@ def read_graph_of(data: Mapping[str, Any], base: Path | None) -> RouteGraph:
     for key in NOT_WITH_GRAPH:
         if data.get(key) not in (None, []):
             raise InstanceError(
-                f"an instance on a route graph has no {key!r}: the robot drives the graph's"
-                " edges",
+                f"an instance on a route graph has no {key!r}: the robot drives the graph's edges",
                 key,
             )
     radius = data.get("robot_radius", 0)

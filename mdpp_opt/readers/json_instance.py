@@ -138,7 +138,7 @@ def _tasks_from_file(raw: Mapping[str, Any], base: Path | None) -> tuple[tuple[T
     keys = sorted(raw)
     if len(keys) != 1 or keys[0] not in TASK_FILE_KEYS:
         raise InstanceError(
-            "tasks must be a list of points, or {\"nav2\": FILE} or {\"csv\": FILE}", "tasks"
+            'tasks must be a list of points, or {"nav2": FILE} or {"csv": FILE}', "tasks"
         )
     value = raw[keys[0]]
     if not isinstance(value, str) or not value.strip():

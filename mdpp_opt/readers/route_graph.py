@@ -255,9 +255,7 @@ def _cost(value: Any, where: str) -> float:
 
 
 def _finite(value: Any) -> bool:
-    return (
-        not isinstance(value, bool) and isinstance(value, int | float) and math.isfinite(value)
-    )
+    return not isinstance(value, bool) and isinstance(value, int | float) and math.isfinite(value)
 
 
 def _short(value: Any) -> str:

@@ -111,7 +111,7 @@ def tasks_from_csv(text: str, label: str) -> tuple[Task, ...]:
     if not rows:
         raise InstanceError(f"{label} holds no tasks", "tasks")
     columns = {"x": 0, "y": 1, "id": 2}
-    first_number, first = rows[0]
+    _, first = rows[0]
     names = [cell.strip().lower() for cell in first]
     if not _is_number(first[0]) and {"x", "y"} <= set(names):
         columns = {name: names.index(name) for name in ("x", "y", "id") if name in names}
@@ -145,11 +145,11 @@ def load_plain_yaml(text: str, label: str) -> Any:
             event = self.peek_event()
             if isinstance(event, yaml.AliasEvent) or getattr(event, "anchor", None):
                 line = event.start_mark.line + 1
-                raise _Refused(f"YAML anchors and aliases (line {line}) are not allowed here")
+                raise _RefusedError(f"YAML anchors and aliases (line {line}) are not allowed here")
             tag = getattr(event, "tag", None)  # None unless the file wrote one
             if tag is not None and tag != "!":
                 shown = tag.replace("tag:yaml.org,2002:", "!!")
-                raise _Refused(f"YAML tag {shown!r} is not allowed here (plain values only)")
+                raise _RefusedError(f"YAML tag {shown!r} is not allowed here (plain values only)")
             return super().compose_node(parent, index)
 
         def construct_mapping(self, node: Any, deep: bool = False) -> Any:
@@ -157,15 +157,15 @@ def load_plain_yaml(text: str, label: str) -> Any:
             for key_node, _ in node.value:
                 key = self.construct_object(key_node, deep=True)
                 if isinstance(key, list | dict):
-                    raise _Refused("a mapping key must be a plain value")
+                    raise _RefusedError("a mapping key must be a plain value")
                 if key in seen:
-                    raise _Refused(f"key {_short(key)} appears twice")
+                    raise _RefusedError(f"key {_short(key)} appears twice")
                 seen.add(key)
             return super().construct_mapping(node, deep=deep)
 
     try:
-        return yaml.load(text, Loader=PlainLoader)  # noqa: S506 - a SafeLoader subclass
-    except _Refused as exc:
+        return yaml.load(text, Loader=PlainLoader)  # a SafeLoader subclass
+    except _RefusedError as exc:
         raise InstanceError(f"{label}: {exc}", "tasks") from None
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
@@ -175,7 +175,7 @@ def load_plain_yaml(text: str, label: str) -> Any:
         raise InstanceError(f"{label}: invalid YAML", "tasks") from None
 
 
-class _Refused(Exception):
+class _RefusedError(Exception):
     """A construct plain YAML does not allow (message: what and where)."""
 
 
@@ -186,9 +186,7 @@ def _numbers(value: Any, count: int, where: str) -> list[float]:
         or len(value) != count
         or not all(_finite(v) for v in value)
     ):
-        raise InstanceError(
-            f"{where} must be {count} numbers, got {_short(value)}", "tasks"
-        )
+        raise InstanceError(f"{where} must be {count} numbers, got {_short(value)}", "tasks")
     numbers = [float(v) for v in value]
     if max(abs(v) for v in numbers) > MAX_MAGNITUDE:
         raise InstanceError(f"{where} lies beyond {MAX_MAGNITUDE:g}", "tasks")
@@ -224,9 +222,7 @@ def _is_number(text: str) -> bool:
 
 
 def _finite(value: Any) -> bool:
-    return (
-        not isinstance(value, bool) and isinstance(value, int | float) and math.isfinite(value)
-    )
+    return not isinstance(value, bool) and isinstance(value, int | float) and math.isfinite(value)
 
 
 def _short(value: Any) -> str:

@@ -43,9 +43,7 @@ if TYPE_CHECKING:
 FRAME = "map"
 
 
-def plan_to_mcap(
-    plan: Plan | FleetPlan, instance: Instance, stamp_ns: int | None = None
-) -> bytes:
+def plan_to_mcap(plan: Plan | FleetPlan, instance: Instance, stamp_ns: int | None = None) -> bytes:
     """The plan as an MCAP ROS 2 bag.
 
     Parameters
@@ -78,14 +76,14 @@ def plan_to_mcap(
     }
     if instance.grid is not None:
         writer.write_message(
-            "/map", schemas[messages.OCCUPANCY_GRID], occupancy_grid_message(instance.grid, stamp),
+            "/map",
+            schemas[messages.OCCUPANCY_GRID],
+            occupancy_grid_message(instance.grid, stamp),
             log_time=stamp,
         )
     if isinstance(plan, FleetPlan):
         names = robot_namespaces([route.robot for route in plan.routes])
-        for name, (route, waypoints) in zip(
-            names, route_waypoints_of(plan, instance), strict=True
-        ):
+        for name, (route, waypoints) in zip(names, route_waypoints_of(plan, instance), strict=True):
             _write_route(writer, schemas, f"/{name}", header, route.path, waypoints, stamp)
     else:
         waypoints = plan_waypoints(plan, instance)[: len(plan.order)]
