@@ -138,9 +138,13 @@ def on_graph(
                 "graph",
             )
 
+    moved: dict[Point, Point] = {}  # a point given twice (a closed tour's end) moves once
+
     def snapped(point: Point, label: str) -> Point:
         if point in nodes:
             return point
+        if point in moved:
+            return moved[point]
         index, gap = graph.nearest(point)
         xy = (float(graph.xy[index, 0]), float(graph.xy[index, 1]))
         if gap > 0:
@@ -154,8 +158,11 @@ def on_graph(
                 format_point(xy),
             )
         nodes.setdefault(xy, index)
+        moved[point] = xy
         return xy
 
+    if not instance.robots:
+        start, end = snapped(instance.start, "start"), snapped(instance.end, "end")
     tasks = tuple(
         replace(task, xy=snapped(task.xy, f"task {i}")) for i, task in enumerate(instance.tasks)
     )
@@ -169,8 +176,6 @@ def on_graph(
     )
     if robots:
         start, end = robots[0].start, robots[0].end
-    else:
-        start, end = snapped(instance.start, "start"), snapped(instance.end, "end")
     return replace(
         instance,
         start=start,

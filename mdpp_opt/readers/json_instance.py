@@ -65,6 +65,13 @@ def instance_from_mapping(
     unknown = sorted(set(data) - KNOWN_KEYS)
     if unknown:
         raise InstanceError(f"unknown field {unknown[0]!r} in instance", unknown[0])
+    graph = graph_nodes = None
+    if data.get("graph") is not None:
+        # First: terminals may name the graph's nodes ({"node": 17}) instead of points.
+        from mdpp_opt.readers.graph_terminals import read_graph_of, resolve_terminals
+
+        graph = read_graph_of(data, base)
+        data, graph_nodes = resolve_terminals(data, graph)
     robots = None
     if "robots" in data:
         for key in ("start", "end"):
@@ -78,12 +85,6 @@ def instance_from_mapping(
         raise InstanceError("instance has no 'start' (nor 'robots')", "start")
     if "tasks" not in data:
         raise InstanceError("instance has no 'tasks'", "tasks")
-    graph = graph_nodes = None
-    if data.get("graph") is not None:
-        from mdpp_opt.readers.graph_terminals import read_graph_of, resolve_terminals
-
-        graph = read_graph_of(data, base)
-        data, graph_nodes = resolve_terminals(data, graph)
     name = data.get("name", default_name)
     if not isinstance(name, str):
         raise InstanceError("name must be a string", "name")
