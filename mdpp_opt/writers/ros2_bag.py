@@ -84,7 +84,8 @@ def plan_to_mcap(plan: Plan | FleetPlan, instance: Instance, stamp_ns: int | Non
     if isinstance(plan, FleetPlan):
         names = robot_namespaces([route.robot for route in plan.routes])
         for name, (route, waypoints) in zip(names, route_waypoints_of(plan, instance), strict=True):
-            _write_route(writer, schemas, f"/{name}", header, route.path, waypoints, stamp)
+            tasks_only = waypoints[: len(route.order)]  # the end is no task
+            _write_route(writer, schemas, f"/{name}", header, route.path, tasks_only, stamp)
     else:
         waypoints = plan_waypoints(plan, instance)[: len(plan.order)]
         _write_route(writer, schemas, "", header, plan.path, waypoints, stamp)
