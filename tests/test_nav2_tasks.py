@@ -47,7 +47,7 @@ def test_panel_file_is_read_in_file_order_with_keys_and_orientations() -> None:
     assert [t.xy for t in tasks] == [(1.221, 1.84), (-1.483, -0.394), (0.356, 0.614)]
     assert tasks[2].orientation == (0.0, 0.0, 0.0, 1.0)
     # Normalised when not quite unit (7 digits, as RViz users copy them).
-    w, x, y, z = tasks[0].orientation
+    w, _, _, z = tasks[0].orientation
     assert math.isclose(w * w + z * z, 1.0, rel_tol=1e-12)
 
 

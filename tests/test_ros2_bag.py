@@ -3,6 +3,7 @@ reader and CDR deserialiser, with the Humble message types), every message check
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 from pathlib import Path
@@ -83,7 +84,7 @@ def test_map_instance_bag_holds_plan_waypoints_and_map(tmp_path: Path) -> None:
     points = [(p.pose.position.x, p.pose.position.y) for p in path_msg.poses]
     assert points == [tuple(p) for p in plan["path"]]
     assert all(p.header.frame_id == "map" and p.pose.position.z == 0.0 for p in path_msg.poses)
-    for (a, b), pose in zip(zip(points, points[1:], strict=False), path_msg.poses, strict=False):
+    for (a, b), pose in zip(itertools.pairwise(points), path_msg.poses, strict=False):
         if a != b:
             assert same_heading(yaw_of(pose.pose.orientation), math.atan2(b[1] - a[1], b[0] - a[0]))
     # /waypoints: the tasks in visiting order, oriented as route.yaml orients them.
