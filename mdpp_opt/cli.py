@@ -724,7 +724,8 @@ def run_validate(args: argparse.Namespace) -> int:
     if not args.quiet:
         print(
             f"ok: {instance.name}: {len(instance.tasks)} tasks, {robots}"
-            f"{_where_planned(instance)}, every task reachable ({matrix.edges} visibility edges)"
+            f"{_where_planned(instance)}, every task reachable ({matrix.edges}"
+            f" {'graph' if instance.graph is not None else 'visibility'} edges)"
         )
     return EXIT_OK
 
