@@ -154,7 +154,8 @@ def bag_benchmark(runs: int) -> tuple[str, float]:
     plain = median_seconds(lambda: plan_to_json(plan), runs)
     size = len(plan_to_mcap(plan, instance, stamp_ns=0))
     line = (
-        f"ROS 2 bag of a {vertices:,}-vertex path and {tasks:,} waypoints ({size / 2**20:.1f} MiB)\n"
+        f"ROS 2 bag of a {vertices:,}-vertex path and {tasks:,} waypoints"
+        f" ({size / 2**20:.1f} MiB)\n"
         f"  plan_to_mcap                {bag:8.2f} s (median of {runs}; target < 5 s)\n"
         f"  plan JSON of the same plan  {plain:8.2f} s\n"
         f"  ratio bag / JSON            {bag / plain:8.2f}\n"

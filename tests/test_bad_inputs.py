@@ -266,7 +266,7 @@ def test_name_with_a_newline_stays_one_line(
 @pytest.mark.parametrize(
     ("output", "expected"),
     [
-        ("plan.txt", "must end in .json, .geojson, .yaml or .yml"),
+        ("plan.txt", "must end in .json, .geojson, .yaml, .yml or .mcap"),
         ("missing/plan.json", "does not exist"),
         ("folder.json", "is a directory"),
     ],

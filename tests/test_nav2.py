@@ -255,7 +255,7 @@ def test_yml_and_json_summary_still_work(tmp_path: Path, capsys) -> None:
 @pytest.mark.parametrize(
     ("second", "expected"),
     [
-        ("route.txt", "must end in .json, .geojson, .yaml or .yml"),
+        ("route.txt", "must end in .json, .geojson, .yaml, .yml or .mcap"),
         ("missing/route.yaml", "does not exist"),
         ("folder.yaml", "is a directory"),
     ],
@@ -308,7 +308,7 @@ def test_a_map_yaml_output_over_the_map_is_refused(tmp_path: Path) -> None:
     grid = OccupancyGrid("maps/site.yaml", image, 1.0, (0.0, 0.0, 0.0), cells, cells)
     source = str(tmp_path / "site.json")
     instance = Instance("site", (0.5, 0.5), (1.5, 1.5), (), grid=grid, source=source)
-    with pytest.raises(cli.UsageError, match=r"map file 'site\.yaml'"):
+    with pytest.raises(cli.UsageError, match=r"input file 'site\.yaml'"):
         cli._refuse_map_files([str(tmp_path / "maps" / "site.yaml")], instance)
     cli._refuse_map_files([str(tmp_path / "route.yaml")], instance)
 
