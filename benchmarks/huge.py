@@ -7,6 +7,7 @@ peaks near 10 GB while the baseline or the dense F runs)::
     python benchmarks/huge.py --part end-to-end [--baseline]
     python benchmarks/huge.py --part quality [--lkh-time 60]
     python benchmarks/huge.py --part scale [--sizes 1000 5000 20000 100000] [--repeats 3]
+    python benchmarks/huge.py --part million     # 1,000,000 uniform tasks, empty map (~10 min)
 
 Instances: ``mdpp generate --obstacles 8 --tasks N --seed 1 --kind nonconvex`` for N = 1,000,
 5,000, 10,000, 20,000 and 100,000, written once into ``--work`` (default
@@ -36,6 +37,13 @@ Parts (``--part``):
     t20000 with ``--time-limit 120`` (peak memory, length / Euclidean MST), t100000 at the
     default (wall time, peak memory), and t1000 and t5000 at the default against the baseline
     commit: ``--repeats`` rounds, the two codes in alternating order, medians.
+
+``million``
+    A million tasks drawn uniformly (seed 1) in a 1000 x 1000 square without obstacles, start
+    and end at its centre (issue 21: such a list must keep planning), solved at the default
+    time limit with ``-v``: wall time, peak memory, length, lower bound and gap, the stage
+    lines with their times (the ordering line says how long the search will take), and the
+    length against the Euclidean minimum spanning tree.
 
 Before the first timed run each code tree solves a small instance once, so that numba's
 caches are filled (steady state, as on every run after the first after installation). A
@@ -724,6 +732,50 @@ def spread_of(runs: Sequence[Run], key: str) -> float | None:
     return max(values) / min(values) - 1 if len(values) > 1 and min(values) > 0 else None
 
 
+MILLION = 1_000_000
+
+
+def million_instance(work: Path, tasks: int = MILLION) -> Path:
+    """``work/u<tasks>.json``: uniform random tasks (seed 1) in a 1000 x 1000 square, no
+    obstacles, start and end at the centre; written once."""
+    path = work / f"u{tasks}.json"
+    if not path.exists():
+        rng = np.random.default_rng(1)
+        tasks_xy = np.round(rng.uniform(0.0, 1000.0, size=(tasks, 2)), 6)
+        instance = {
+            "name": f"uniform-{tasks}",
+            "obstacles": [],
+            "start": [500.0, 500.0],
+            "end": [500.0, 500.0],
+            "tasks": tasks_xy.tolist(),
+        }
+        path.write_text(json.dumps(instance))
+    return path
+
+
+def million_part(args: argparse.Namespace) -> None:
+    tasks = args.tasks or MILLION
+    instance = million_instance(args.work, tasks)
+    say(f"## million: {tasks:,} uniform random tasks on an empty map, default time limit")
+    warm(CURRENT, args.work)
+    run = solve_run(f"u{tasks}", CURRENT, instance, args.work, args.timeout, "-v")
+    run_table([run])
+    err = (args.work / "logs" / f"u{tasks}.err").read_text(errors="replace")
+    for line in err.splitlines():
+        if "INFO" in line and ("..." in line or "ordering" in line):
+            say(f"  {line.strip()}")
+    mst = euclidean_mst(terminals_of(instance))
+    figure_table(
+        [
+            Figure("wall s", run.ok_wall, spec=".0f"),
+            Figure("peak GB", run.peak_gb, spec=".2f"),
+            Figure("length / its bound", ratio(run.value("length"), run.value("lower_bound"))),
+            Figure("length / Euclidean MST", ratio(run.value("length"), mst)),
+        ]
+    )
+    say()
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parts = {
@@ -731,6 +783,7 @@ def main(argv: list[str] | None = None) -> int:
         "end-to-end": end_to_end_part,
         "quality": quality_part,
         "scale": scale_part,
+        "million": million_part,
     }
     parser.add_argument("--part", choices=[*parts, "all"], required=True)
     parser.add_argument("--work", type=Path, default=DEFAULT_WORK, help="instances, plans, logs")
