@@ -60,3 +60,12 @@ class SearchInterrupted(MdppError):  # noqa: N818 - it is a signal, not a failur
     def __init__(self, message: str, plan: object | None = None) -> None:
         super().__init__(message)
         self.plan = plan
+
+
+class InternalError(RuntimeError):
+    """A result contradicts itself (e.g. a proven lower bound above a found route): a bug.
+
+    Deliberately not an :class:`MdppError`: it is no fault of the input, so the CLI reports it
+    as it does every unexpected exception, ``error: internal error: ...`` and exit code 70,
+    with the traceback under ``-v``; and nothing is written.
+    """

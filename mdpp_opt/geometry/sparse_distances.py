@@ -96,6 +96,13 @@ class SparseDistances:
         """``(k, m)`` each terminal's nearest terminals by geodesic length, nearest first."""
         return self.geodesics.near
 
+    @property
+    def metric(self) -> str:
+        """How the lengths are rounded: ``"euclidean"`` (not at all), ``"EUC_2D"``,
+        ``"CEIL_2D"`` (:func:`~mdpp_opt.ordering.metric.metric_cost`)."""
+        rounding = int(self.geodesics.rounding)
+        return next(name for name, code in _ROUNDING.items() if code == rounding)
+
     def path(self, i: int, j: int) -> np.ndarray:
         """The shortest polyline from terminal ``i`` to terminal ``j``, as ``(m, 2)`` points."""
         a, b = self.terminals[i], self.terminals[j]

@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 
+from mdpp_opt.errors import InternalError
 from mdpp_opt.ordering.problem import Problem, nearest_neighbour, sequence_length
 from mdpp_opt.ordering.stop import Stop
 
@@ -23,6 +24,32 @@ _MOMENTUM = 0.3
 
 DEFAULT_TIME_LIMIT = 1.0
 """Seconds of subgradient iterations when the caller gives no deadline."""
+
+
+BOUND_TOLERANCE = 1e-9
+"""Relative amount by which a float lower bound may exceed a route's float length before it
+is a contradiction rather than rounding (every bound gives back at least ``1e-12`` of
+itself; a sum of a million positive terms is off by at most about ``1e-10`` of itself)."""
+
+
+def checked_bound(bound: float, length: float, solver: str) -> float:
+    """``bound`` as the lower bound of a route of ``length``, checked.
+
+    A valid lower bound is never above a route that exists. Within :data:`BOUND_TOLERANCE`
+    (float sums) it is taken as the length itself; above that the bound's proof has failed,
+    which must never be reported as the route being optimal.
+
+    Raises
+    ------
+    InternalError
+        When ``bound`` exceeds ``length`` by more than the tolerance, with both figures.
+    """
+    if bound > length + BOUND_TOLERANCE * max(1.0, abs(length)):
+        raise InternalError(
+            f"solver {solver!r}: lower bound {bound!r} is above the length {length!r} of a"
+            " route it found; the bound is invalid for these costs"
+        )
+    return min(bound, length)
 
 
 def bound_time(k: int) -> float:

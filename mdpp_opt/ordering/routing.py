@@ -21,7 +21,7 @@ from ortools.constraint_solver import pywrapcp, routing_enums_pb2
 from mdpp_opt.errors import SolverError
 from mdpp_opt.ordering import polish_kernel
 from mdpp_opt.ordering.closed_tour import as_closed, as_open, opened
-from mdpp_opt.ordering.lower_bound import bound_time, lower_bound
+from mdpp_opt.ordering.lower_bound import bound_time, checked_bound, lower_bound
 from mdpp_opt.ordering.portfolio import polish_portfolio
 from mdpp_opt.ordering.problem import ROUTING_RESOLUTION, Problem
 from mdpp_opt.ordering.result import (
@@ -176,7 +176,9 @@ def routing(
     lower: float | None = None
     if bound and not stop.requested:  # after a stop request the caller wants the route now
         bound_stop = stop.until(time.monotonic() + bound_seconds)
-        lower = min(length, lower_bound(problem, bound_stop.limited(None), upper=length))
+        lower = checked_bound(
+            lower_bound(problem, bound_stop.limited(None), upper=length), length, "routing"
+        )
     proven = lower is not None and length - lower <= 1e-9 * max(1.0, abs(length))
     status = OPTIMAL if proven else FEASIBLE
     return offered(OrderResult.single(sequence, length, status, lower), incumbent)

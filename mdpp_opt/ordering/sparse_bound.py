@@ -82,6 +82,18 @@ _MAX_GROUPS = 2048
 _CELLS_PER_NODE = 4
 
 
+METRIC_SLACK: dict[str, tuple[float, float]] = {
+    "euclidean": (0.0, 0.0),
+    "EUC_2D": (0.5, 0.0),
+    "CEIL_2D": (1e-9, 1e-9),
+}
+"""Per metric, ``(slack, shrink)``: every cost is at least ``d (1 - shrink) - slack`` for a
+straight line ``d`` (and at least 0). Geodesics are never shorter than the line; TSPLIB's
+``nint`` (``floor(d + 0.5)``) is more than ``d - 0.5``; ``CEIL_2D`` is ``ceil`` of ``d`` less
+``1e-9`` of it (:func:`~mdpp_opt.ordering.metric.metric_cost` forgives float noise), so at
+least ``d - 1e-9 max(1, d)``."""
+
+
 def sparse_bound_time(k: int) -> float:
     """Default seconds for ``k`` nodes, when ``stop`` has no deadline: 1.1 s at 1,000, 6.5 s at
     10,000, 60.5 s at 100,000.
@@ -200,6 +212,7 @@ def sparse_lower_bound(
     *,
     upper: float | None = None,
     neighbours: int = DEFAULT_NEIGHBOURS,
+    metric: str = "euclidean",
 ) -> float:
     """A proven lower bound on the shortest path ``start -> every node once -> end``.
 
@@ -212,8 +225,9 @@ def sparse_lower_bound(
         whose closing arc then costs 0).
     arc_lengths
         ``arc_lengths(rows, cols)`` gives the true costs of arcs ``(rows[e], cols[e])``:
-        symmetric, and never below the straight-line distance (geodesics among obstacles).
-        Called once, for the ``O(k * neighbours)`` arcs of the sparse graph.
+        symmetric, and never below the straight-line distance (geodesics among obstacles)
+        less what ``metric`` allows. Called once, for the ``O(k * neighbours)`` arcs of the
+        sparse graph.
     stop
         Deadline of the ascent (:func:`sparse_bound_time` when it has none), stop requests,
         and a solution limit counted in subgradient iterations (for repeatable runs). Every
@@ -223,6 +237,11 @@ def sparse_lower_bound(
         bound meets it (the route is then optimal).
     neighbours
         Euclidean neighbours per node in the sparse graph (memory ``O(k * neighbours)``).
+    metric
+        How the costs were rounded from lengths (:data:`METRIC_SLACK`): ``"euclidean"``
+        (unrounded), or TSPLIB's ``"EUC_2D"`` (``nint``, which can be up to 0.5 below the
+        straight line) or ``"CEIL_2D"``. Every arc outside the sparse graph is bounded by its
+        straight line less that slack.
 
     Returns
     -------
@@ -232,7 +251,8 @@ def sparse_lower_bound(
     Raises
     ------
     ValueError
-        If ``start`` or ``end`` is no node, they are equal, or ``neighbours < 1``.
+        If ``start`` or ``end`` is no node, they are equal, ``neighbours < 1``, or the
+        metric is unknown.
     """
     points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     k = len(points)
@@ -240,10 +260,14 @@ def sparse_lower_bound(
         raise ValueError(f"start {start} and end {end} must be two different nodes of {k}")
     if neighbours < 1:
         raise ValueError(f"neighbours must be at least 1, got {neighbours}")
+    if metric not in METRIC_SLACK:
+        raise ValueError(f"unknown metric {metric!r} (choose from {', '.join(METRIC_SLACK)})")
     stop = stop.or_within(sparse_bound_time(k))
     if k == 2:  # the only route
         return float(np.asarray(arc_lengths(np.array([start]), np.array([end])))[0])
-    return _Ascent(points, start, end, min(neighbours, k - 1), arc_lengths).run(stop, upper)
+    slack, shrink = METRIC_SLACK[metric]
+    ascent = _Ascent(points, start, end, min(neighbours, k - 1), arc_lengths, slack, shrink)
+    return ascent.run(stop, upper)
 
 
 class _Ascent:
@@ -254,12 +278,22 @@ class _Ascent:
     """
 
     def __init__(
-        self, points: np.ndarray, start: int, end: int, m: int, arc_lengths: ArcLengths
+        self,
+        points: np.ndarray,
+        start: int,
+        end: int,
+        m: int,
+        arc_lengths: ArcLengths,
+        slack: float = 0.0,
+        shrink: float = 0.0,
     ) -> None:
         k = len(points)
         rows, cols, radius = neighbour_graph(points, m)
         cost = np.asarray(arc_lengths(rows, cols), dtype=np.float64)
         grid = _Grid.over(points, radius)
+        # From here on R is the least cost of an arc outside G (the straight line's floor).
+        radius = np.maximum(radius * (1.0 - shrink) - slack, 0.0)
+        self.slack, self.shrink = slack, shrink
         self.label = np.argsort(grid.cell, kind="stable")
         where = np.empty(k, dtype=np.int64)
         where[self.label] = np.arange(k)
@@ -279,6 +313,7 @@ class _Ascent:
         self.layout = Layout(
             np.ascontiguousarray(points[self.label]), cell, first, grid.columns, grid.rows,
             grid.width, radius, least_radius, self.start, adjacency_start, adjacency,
+            slack, shrink,
         )  # fmt: skip
         self.arc_lengths = arc_lengths
         # No pair outside G (tiny instances): then there is nothing to repair.
@@ -331,8 +366,9 @@ class _Ascent:
             # from, not on the hub's: they get the degree.
             dv[stars] = np.where(partner[others] >= 0, partner[others], v[stars])
             first, second, weight, owner_a, owner_b = hub_tree(
-                self.box, self.least, low_pi, low_pi_at, low_star, hub, partner
-            )
+                self.box, self.least, low_pi, low_pi_at, low_star, hub, partner,
+                self.slack, self.shrink,
+            )  # fmt: skip
             used = stars.stop + len(first)
             tree = slice(stars.stop, used)
             u[tree], v[tree], w[tree] = hub[first], hub[second], weight

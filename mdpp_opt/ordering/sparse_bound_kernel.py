@@ -4,7 +4,8 @@
 The star edge of tree node ``i`` (every node but the 1-tree's special one) weighs
 ``pi_i + b_i``, where ``b_i`` must be at most ``|p_i - p_j| + pi_j`` for every tree node
 ``j != i`` that is not ``i``'s neighbour in ``G`` (for those, ``|p_i - p_j| >= max(R_i, R_j)``,
-so ``R`` may enter every term). :func:`star_bounds` takes the minimum over three sets of such
+so ``R`` may enter every term). Where costs may fall below the straight line (TSPLIB's
+``nint`` by up to 0.5), every distance and radius is first floored (:func:`floor_of`). :func:`star_bounds` takes the minimum over three sets of such
 ``j``, each set through a term no larger than any of its members' values:
 
 * the tree nodes of the ``(2 INNER + 1)^2`` cells around ``i``'s own, one by one, with their
@@ -46,6 +47,12 @@ OUTER = 3
 on random points, 2 weaker ones."""
 
 
+CROWDED = 1024
+"""Most tree nodes in a cell's ``(2 INNER + 1)^2`` block that :func:`star_bounds` takes one by
+one (each against every node of the cell); a more crowded block (coincident points) is taken
+cell by cell, as the ring is, so that an iteration stays ``O(k CROWDED)``, not quadratic."""
+
+
 class Layout(NamedTuple):
     """The fixed data of one instance, nodes numbered cell by cell."""
 
@@ -59,7 +66,9 @@ class Layout(NamedTuple):
     rows: int
     width: float
     radius: np.ndarray
-    """``R_i``: every node outside ``G``'s neighbours of ``i`` is at least this far."""
+    """``R_i``, floored (:func:`floor_of`): every arc from ``i`` outside ``G`` costs at least
+    this much (every node outside ``G``'s neighbours of ``i`` is at least the unfloored one
+    away)."""
     least_radius: np.ndarray
     """Per cell, the least ``R`` of its nodes (``inf`` for an empty cell)."""
     special: int
@@ -67,6 +76,17 @@ class Layout(NamedTuple):
     adjacency_start: np.ndarray
     adjacency: np.ndarray
     """``G``'s neighbours of ``i``: ``adjacency[adjacency_start[i]:adjacency_start[i + 1]]``."""
+    slack: float
+    shrink: float
+    """Every cost outside ``G`` is at least :func:`floor_of` its straight line: ``d (1 -
+    shrink) - slack``, and 0 (0 and 0 for geodesics; 0.5 and 0 for TSPLIB's ``nint``)."""
+
+
+@njit(cache=True, nogil=True)
+def floor_of(d: float, slack: float, shrink: float) -> float:
+    """The least cost an arc of straight-line length ``d`` can have: ``max(d (1 - shrink) -
+    slack, 0)``. Non-decreasing in ``d``, so it commutes with every ``max`` of distances."""
+    return max(d - shrink * d - slack, 0.0)
 
 
 @njit(cache=True, nogil=True)
@@ -130,6 +150,8 @@ def star_bounds(layout: Layout, pi: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     points, radius, first = layout.points, layout.radius, layout.first
     columns, rows, width = layout.columns, layout.rows, layout.width
     adjacency_start, adjacency, special = layout.adjacency_start, layout.adjacency, layout.special
+    slack, shrink = layout.slack, layout.shrink
+    far = floor_of(OUTER * width, slack, shrink)
     cells = columns * rows
     n = len(pi)
     value, node = cell_minima(layout, pi)
@@ -137,7 +159,7 @@ def star_bounds(layout: Layout, pi: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     partner = np.empty(n, dtype=np.int64)
     mark = np.zeros(n, dtype=np.bool_)
     side = 2 * INNER + 1
-    most = side * side * int(np.max(np.diff(first)))
+    most = min(side * side * int(np.max(np.diff(first))), CROWDED + 1)
     near = np.empty(most, dtype=np.int64)
     for c in range(cells):
         if first[c] == first[c + 1]:
@@ -157,22 +179,41 @@ def star_bounds(layout: Layout, pi: np.ndarray) -> tuple[np.ndarray, np.ndarray]
                     continue
                 gx = max(abs(dc) - 1, 0) * width
                 d = rr * columns + cc
-                here, there = _cell_term(value, node, d, r, math.sqrt(gx * gx + gy * gy), -1)
+                gap = floor_of(math.sqrt(gx * gx + gy * gy), slack, shrink)
+                here, there = _cell_term(value, node, d, r, gap, -1)
                 if here < ring:
                     ring, ring_at = here, there
         # The tree nodes near by (rows of cells are contiguous runs of nodes).
         count = 0
         low, high = max(ci - INNER, 0), min(ci + INNER, columns - 1)
         for rr in range(max(ri - INNER, 0), min(ri + INNER, rows - 1) + 1):
-            for j in range(first[rr * columns + low], first[rr * columns + high + 1]):
-                if j != special:
-                    near[count] = j
-                    count += 1
+            count += first[rr * columns + high + 1] - first[rr * columns + low]
+        crowded = count > CROWDED
+        if not crowded:
+            count = 0
+            for rr in range(max(ri - INNER, 0), min(ri + INNER, rows - 1) + 1):
+                for j in range(first[rr * columns + low], first[rr * columns + high + 1]):
+                    if j != special:
+                        near[count] = j
+                        count += 1
         for i in range(first[c], first[c + 1]):
             r = radius[i]
-            best, at = _cell_term(value, node, cells, r, OUTER * width, i)
+            best, at = _cell_term(value, node, cells, r, far, i)
             if ring < best:
                 best, at = ring, ring_at
+            if crowded:
+                # Too many to take one by one (coincident points): each inner cell through
+                # its minima, as the ring's cells (G's neighbours of i stay in: only weaker).
+                for rr in range(max(ri - INNER, 0), min(ri + INNER, rows - 1) + 1):
+                    gy = max(abs(rr - ri) - 1, 0) * width
+                    for cc in range(low, high + 1):
+                        gx = max(abs(cc - ci) - 1, 0) * width
+                        gap = floor_of(math.sqrt(gx * gx + gy * gy), slack, shrink)
+                        here, there = _cell_term(value, node, rr * columns + cc, r, gap, i)
+                        if here < best:
+                            best, at = here, there
+                bound[i], partner[i] = best, at
+                continue
             for t in range(adjacency_start[i], adjacency_start[i + 1]):
                 mark[adjacency[t]] = True
             mark[i] = True
@@ -182,7 +223,8 @@ def star_bounds(layout: Layout, pi: np.ndarray) -> tuple[np.ndarray, np.ndarray]
                 if mark[j]:
                     continue
                 dx, dy = points[j, 0] - xi, points[j, 1] - yi
-                here = max(math.sqrt(dx * dx + dy * dy), r, radius[j]) + pi[j]
+                d = floor_of(math.sqrt(dx * dx + dy * dy), slack, shrink)
+                here = max(d, r, radius[j]) + pi[j]
                 if here < best:
                     best, at = here, j
             for t in range(adjacency_start[i], adjacency_start[i + 1]):
@@ -222,13 +264,16 @@ def hub_tree(
     low_star: np.ndarray,
     low_star_at: np.ndarray,
     partner: np.ndarray,
+    slack: float = 0.0,
+    shrink: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Minimum spanning tree (dense Prim) of the groups that have tree nodes, under
     ``beta_ab = max(separation_ab + low_pi_a + low_pi_b, max(low_star_a, low_star_b))``.
 
     ``separation_ab``, the larger of the distance between the groups' bounding boxes
-    (``box[g] = (x_low, y_low, x_high, y_high)``) and their least ``R``, is at most
-    ``max(|p_i - p_j|, R_i, R_j)`` for every node ``i`` of ``a`` and ``j`` of ``b``; a star
+    (``box[g] = (x_low, y_low, x_high, y_high)``, floored by :func:`floor_of` with ``slack``
+    and ``shrink``) and their least floored ``R``, is at most
+    ``max(floor(|p_i - p_j|), R_i, R_j)`` for every node ``i`` of ``a`` and ``j`` of ``b``; a star
     weight is at most every ``c'`` outside ``G`` at its node. So ``beta_ab <= c'_ij`` for every
     such pair outside ``G``. Returns the tree's group pairs and weights, and for each the two
     nodes whose penalties the weight depends on (for the subgradient).
@@ -255,7 +300,8 @@ def hub_tree(
             b = present[y]
             gx = max(box[b, 0] - box[a, 2], box[a, 0] - box[b, 2], 0.0)
             gy = max(box[b, 1] - box[a, 3], box[a, 1] - box[b, 3], 0.0)
-            separation = max(math.sqrt(gx * gx + gy * gy), least_radius[a], least_radius[b])
+            apart = floor_of(math.sqrt(gx * gx + gy * gy), slack, shrink)
+            separation = max(apart, least_radius[a], least_radius[b])
             beta = max(separation + low_pi[a] + low_pi[b], max(low_star[a], low_star[b]))
             if beta < key[y]:
                 key[y], parent[y] = beta, current
@@ -265,7 +311,8 @@ def hub_tree(
         first[t], second[t], weight[t] = a, b, key[nxt]
         gx = max(box[b, 0] - box[a, 2], box[a, 0] - box[b, 2], 0.0)
         gy = max(box[b, 1] - box[a, 3], box[a, 1] - box[b, 3], 0.0)
-        separation = max(math.sqrt(gx * gx + gy * gy), least_radius[a], least_radius[b])
+        apart = floor_of(math.sqrt(gx * gx + gy * gy), slack, shrink)
+        separation = max(apart, least_radius[a], least_radius[b])
         if separation + low_pi[a] + low_pi[b] >= max(low_star[a], low_star[b]):
             owner_a[t], owner_b[t] = low_pi_at[a], low_pi_at[b]
         else:

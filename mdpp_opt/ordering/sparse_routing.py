@@ -23,6 +23,7 @@ from dataclasses import replace
 
 from mdpp_opt.ordering import polish_kernel
 from mdpp_opt.ordering.greedy import greedy_route
+from mdpp_opt.ordering.lower_bound import checked_bound
 from mdpp_opt.ordering.polish import polish
 from mdpp_opt.ordering.portfolio import polish_lanes
 from mdpp_opt.ordering.result import (
@@ -165,7 +166,7 @@ def sparse_routing(
     if bound and not beside and not stop.requested:
         bound_stop = stop.until(time.monotonic() + bound_seconds).limited(None)
         lower.append(_bound(problem, bound_stop, length))
-    best_bound = min(length, lower[0]) if lower else None
+    best_bound = checked_bound(lower[0], length, "routing") if lower else None
     proven = best_bound is not None and length - best_bound <= 1e-9 * max(1.0, abs(length))
     status = OPTIMAL if proven else FEASIBLE
     result = replace(OrderResult.single(route, length, status, best_bound), solver="routing")
@@ -173,7 +174,8 @@ def sparse_routing(
 
 
 def _bound(problem: SparseProblem, stop: Stop, upper: float) -> float:
-    """The lower bound of :func:`~mdpp_opt.ordering.sparse_bound.sparse_lower_bound`."""
+    """The lower bound of :func:`~mdpp_opt.ordering.sparse_bound.sparse_lower_bound`, for the
+    metric the lengths are rounded in."""
     cost = problem.cost
     return sparse_lower_bound(
         problem.points,
@@ -182,4 +184,5 @@ def _bound(problem: SparseProblem, stop: Stop, upper: float) -> float:
         lambda rows, cols: cost[rows, cols],
         stop,
         upper=upper,
+        metric=problem.distances.metric,
     )
