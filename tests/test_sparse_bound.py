@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 import tracemalloc
 
 import numpy as np
@@ -13,7 +14,7 @@ from mdpp_opt.instance import Instance, Task
 from mdpp_opt.ordering import Problem, Stop, StopRequest, get_solver
 from mdpp_opt.ordering.lower_bound import lower_bound, one_tree
 from mdpp_opt.ordering.problem import nearest_neighbour, sequence_length
-from mdpp_opt.ordering.sparse_bound import neighbour_graph, sparse_lower_bound
+from mdpp_opt.ordering.sparse_bound import _Ascent, neighbour_graph, sparse_lower_bound
 
 KINDS = ("uniform", "duplicates", "collinear", "clusters", "two points", "stretched")
 
@@ -221,3 +222,54 @@ def test_memory_stays_sparse() -> None:
         tracemalloc.stop()
     assert value > 0
     assert peak < 100e6
+
+
+@pytest.mark.parametrize("seed", range(60))
+def test_crowded_blocks_taken_cell_by_cell_stay_below_held_karp(seed: int) -> None:
+    # With ``crowded=0`` every node's surroundings are bounded cell by cell (the way of
+    # thousands of coincident points): never above the optimum either.
+    rng = np.random.default_rng(1000 + seed)
+    k = int(rng.integers(3, 14))
+    points = points_of(KINDS[seed % len(KINDS)], k, rng)
+    cost = cdist(points, points)
+    if seed % 2:
+        cost = stretched(cost, rng)
+    neighbours = int(rng.integers(1, 4))
+    ascent = _Ascent(points, 0, k - 1, min(neighbours, k - 1), lambda r, c: cost[r, c], crowded=0)
+    assert (
+        0.0 <= ascent.run(Stop(solution_limit=300), None) <= optimum(cost, 0, k - 1) * (1 + 1e-12)
+    )
+
+
+def test_sixteen_thousand_coincident_points_keep_a_half_second_limit() -> None:
+    # Issue 21: the k-d tree query and the star bounds were quadratic in coincident points
+    # (2.1 s against a 0.5 s limit here).
+    def arcs_of(points: np.ndarray):
+        return lambda rows, cols: np.hypot(*(points[rows] - points[cols]).T)
+
+    warm = np.zeros((50, 2))
+    warm[-1] = 1.0
+    sparse_lower_bound(warm, 0, 49, arcs_of(warm), Stop(solution_limit=2))  # compiled, loaded
+    points = np.zeros((16_000, 2))
+    points[-1] = (1.0, 0.0)  # the end; the optimum is 1
+    began = time.perf_counter()
+    value = sparse_lower_bound(points, 0, 15_999, arcs_of(points), Stop.within(0.5))
+    assert time.perf_counter() - began < 0.75
+    assert 0.99 <= value <= 1.0
+
+
+def test_the_neighbour_graph_of_many_coincident_points_is_exact() -> None:
+    # One query per distinct site: the same neighbours and radii as taking them point by point.
+    rng = np.random.default_rng(11)
+    sites = rng.random((7, 2))
+    points = sites[rng.integers(0, 7, 90)]
+    for neighbours in (1, 5, 20, 60):
+        rows, cols, radius = neighbour_graph(points, neighbours)
+        distance = cdist(points, points)
+        np.fill_diagonal(distance, np.inf)
+        expected = np.sort(distance, axis=1)[:, neighbours - 1]
+        assert np.array_equal(radius, expected)
+        listed = np.zeros((90, 90), dtype=bool)
+        listed[rows, cols] = listed[cols, rows] = True
+        outside = ~listed & ~np.eye(90, dtype=bool)
+        assert np.all(distance[outside] >= np.maximum.outer(radius, radius)[outside])

@@ -97,7 +97,7 @@ def test_the_sparse_bound_on_rounded_costs_never_exceeds_cp_sat() -> None:
 def test_a_bound_above_the_route_is_an_internal_error(monkeypatch: pytest.MonkeyPatch) -> None:
     problem = sparse_problem_of(lattice(3, 1.0, 1), "euclidean")
     monkeypatch.setattr(sparse_routing_module, "sparse_lower_bound", lambda *a, **k: 1e9)
-    with pytest.raises(InternalError, match="lower bound 1000000000.0 is above the length"):
+    with pytest.raises(InternalError, match=r"lower bound 1000000000\.0 is above the length"):
         sparse_routing(problem, Stop(solution_limit=10), seed=0)
 
 

@@ -49,7 +49,9 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from mdpp_opt.ordering.sparse_bound_kernel import (
+    CROWDED,
     Layout,
+    expand_neighbours,
     group_minima,
     hub_tree,
     kruskal,
@@ -122,22 +124,30 @@ def neighbour_graph(
     -------
     rows, cols, radius
         The pairs ``rows[e] < cols[e]``, each once, joining every point to its ``neighbours``
-        nearest others (coincident points count as others; ties broken by the k-d tree), and
+        nearest others (coincident points count as others, and come first; ties broken by
+        the k-d tree), and
         ``radius[i]``, the distance from ``i`` to the farthest of its own. Every pair not
         listed is at least ``max(radius[i], radius[j])`` apart.
     """
     k = len(points)
-    distance, index = cKDTree(points).query(points, neighbours + 1)
-    index = index.reshape(k, neighbours + 1)
-    distance = distance.reshape(k, neighbours + 1)
-    # Each row holds the point itself, except when more than ``neighbours`` others coincide
-    # with it: then drop the row's last entry instead, so that every row keeps ``neighbours``.
-    keep = index != np.arange(k)[:, None]
-    keep[keep.all(axis=1), -1] = False
-    near = index[keep].reshape(k, neighbours)
-    # Rows are sorted by distance: a point the query did not return, or the one dropped, is
-    # at least as far as the last one kept.
-    radius = distance[keep].reshape(k, neighbours)[:, -1]
+    # One k-d tree query per distinct site: thousands of coincident points would make the
+    # tree scan all of them for each of them (a leaf it cannot split), quadratic time.
+    sites, site = np.unique(points, axis=0, return_inverse=True)
+    site = site.reshape(-1).astype(np.int64)
+    members = np.argsort(site, kind="stable").astype(np.int64)
+    block_start = np.zeros(len(sites) + 1, dtype=np.int64)
+    np.cumsum(np.bincount(site, minlength=len(sites)), out=block_start[1:])
+    # Itself and ``neighbours`` more sites always hold ``neighbours`` other points.
+    probe = min(neighbours + 1, len(sites))
+    distance, index = cKDTree(sites).query(sites, probe)
+    index = np.asarray(index, dtype=np.int64).reshape(len(sites), probe)
+    distance = np.asarray(distance, dtype=np.float64).reshape(len(sites), probe)
+    # The site itself first (a tie at distance 0 could only be a -0.0 twin of it).
+    rank = np.where(index == np.arange(len(sites))[:, None], -1.0, distance)
+    order = np.argsort(rank, axis=1, kind="stable")
+    index = np.take_along_axis(index, order, axis=1)
+    distance = np.take_along_axis(distance, order, axis=1)
+    near, radius = expand_neighbours(site, block_start, members, index, distance, neighbours)
     first = np.repeat(np.arange(k, dtype=np.int64), neighbours)
     second = near.ravel().astype(np.int64)
     low, high = np.minimum(first, second), np.maximum(first, second)
@@ -286,6 +296,7 @@ class _Ascent:
         arc_lengths: ArcLengths,
         slack: float = 0.0,
         shrink: float = 0.0,
+        crowded: int = CROWDED,
     ) -> None:
         k = len(points)
         rows, cols, radius = neighbour_graph(points, m)
@@ -313,7 +324,7 @@ class _Ascent:
         self.layout = Layout(
             np.ascontiguousarray(points[self.label]), cell, first, grid.columns, grid.rows,
             grid.width, radius, least_radius, self.start, adjacency_start, adjacency,
-            slack, shrink,
+            crowded, slack, shrink,
         )  # fmt: skip
         self.arc_lengths = arc_lengths
         # No pair outside G (tiny instances): then there is nothing to repair.

@@ -5,11 +5,13 @@ The star edge of tree node ``i`` (every node but the 1-tree's special one) weigh
 ``pi_i + b_i``, where ``b_i`` must be at most ``|p_i - p_j| + pi_j`` for every tree node
 ``j != i`` that is not ``i``'s neighbour in ``G`` (for those, ``|p_i - p_j| >= max(R_i, R_j)``,
 so ``R`` may enter every term). Where costs may fall below the straight line (TSPLIB's
-``nint`` by up to 0.5), every distance and radius is first floored (:func:`floor_of`). :func:`star_bounds` takes the minimum over three sets of such
-``j``, each set through a term no larger than any of its members' values:
+``nint`` by up to 0.5), every distance and radius is first floored (:func:`floor_of`).
+:func:`star_bounds` takes the minimum over three sets of such ``j``, each set through a term
+no larger than any of its members' values:
 
 * the tree nodes of the ``(2 INNER + 1)^2`` cells around ``i``'s own, one by one, with their
-  true distance (``G``'s neighbours of ``i`` and ``i`` itself left out);
+  true distance (``G``'s neighbours of ``i`` and ``i`` itself left out), or, when more than
+  :data:`CROWDED` are there (coincident points), cell by cell as the ring;
 * each cell of the ring out to ``OUTER`` cells, through its least ``pi`` and ``R + pi`` and
   the distance between the two squares;
 * everything farther (at least ``OUTER`` cell widths away), through the least ``pi`` and
@@ -76,6 +78,8 @@ class Layout(NamedTuple):
     adjacency_start: np.ndarray
     adjacency: np.ndarray
     """``G``'s neighbours of ``i``: ``adjacency[adjacency_start[i]:adjacency_start[i + 1]]``."""
+    crowded: int
+    """Most tree nodes in a block taken one by one (:data:`CROWDED`)."""
     slack: float
     shrink: float
     """Every cost outside ``G`` is at least :func:`floor_of` its straight line: ``d (1 -
@@ -159,7 +163,7 @@ def star_bounds(layout: Layout, pi: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     partner = np.empty(n, dtype=np.int64)
     mark = np.zeros(n, dtype=np.bool_)
     side = 2 * INNER + 1
-    most = min(side * side * int(np.max(np.diff(first))), CROWDED + 1)
+    most = min(side * side * int(np.max(np.diff(first))), layout.crowded + 1)
     near = np.empty(most, dtype=np.int64)
     for c in range(cells):
         if first[c] == first[c + 1]:
@@ -188,7 +192,7 @@ def star_bounds(layout: Layout, pi: np.ndarray) -> tuple[np.ndarray, np.ndarray]
         low, high = max(ci - INNER, 0), min(ci + INNER, columns - 1)
         for rr in range(max(ri - INNER, 0), min(ri + INNER, rows - 1) + 1):
             count += first[rr * columns + high + 1] - first[rr * columns + low]
-        crowded = count > CROWDED
+        crowded = count > layout.crowded
         if not crowded:
             count = 0
             for rr in range(max(ri - INNER, 0), min(ri + INNER, rows - 1) + 1):
@@ -358,3 +362,58 @@ def kruskal(
         chosen[count] = e
         count += 1
     return total, chosen[:count]
+
+
+@njit(cache=True, nogil=True)
+def expand_neighbours(
+    site: np.ndarray,
+    block_start: np.ndarray,
+    members: np.ndarray,
+    near_sites: np.ndarray,
+    near_distance: np.ndarray,
+    m: int,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Each point's ``m`` nearest other points, from the nearest *distinct* sites.
+
+    Parameters
+    ----------
+    site
+        Each point's site (its coordinates' index among the distinct ones).
+    block_start, members
+        The points at site ``u``: ``members[block_start[u]:block_start[u + 1]]``.
+    near_sites, near_distance
+        Per site, the nearest sites (itself first, at distance 0), sorted by distance, enough
+        of them to hold ``m`` other points.
+    m
+        Neighbours per point.
+
+    Returns
+    -------
+    near, radius
+        ``(k, m)`` neighbours: first the other points at the same site, then those of the
+        next sites in order; and the distance to the site of the last one taken, which no
+        point left out is nearer than. A query per distinct site instead of per point keeps
+        many coincident points from making the k-d tree scan all of them for each.
+    """
+    k = len(site)
+    near = np.empty((k, m), dtype=np.int64)
+    radius = np.zeros(k)
+    for i in range(k):
+        u = site[i]
+        count = 0
+        for s in range(near_sites.shape[1]):
+            v = near_sites[u, s]
+            if v < 0:
+                break
+            for t in range(block_start[v], block_start[v + 1]):
+                j = members[t]
+                if j == i:
+                    continue
+                near[i, count] = j
+                count += 1
+                if count == m:
+                    break
+            if count == m:
+                radius[i] = near_distance[u, s] if v != u else 0.0
+                break
+    return near, radius
