@@ -102,46 +102,101 @@ _ARRAYS = (
 )
 
 
-def pack(g: Geodesics, slots: int = 0) -> np.ndarray:
+def cache_slots(k: int, per_node: int = 64) -> int:
+    """Slots of a polish run's cache for ``k`` terminals: ``per_node`` each, as a power of
+    two from 2^16 to 2^23 (16 bytes a slot: 1 MiB to 128 MiB)."""
+    return 1 << int(np.clip(np.ceil(np.log2(max(per_node * k, 1))), 16, 23))
+
+
+def pack(g: Geodesics, slots: int = 0, *, run_slots: int = 0) -> np.ndarray:
     """``g`` as one flat float64 buffer, with an empty cache of ``slots`` computed lengths
     (a power of two, or ``0`` for none).
 
     The cache is direct-mapped, by pair ``lo * k + hi`` (``-1``: empty); it is written by
     :func:`arc`, so a buffer with a cache belongs to one thread (each polish run packs its
     own). It never changes a length, only how soon it is known.
+
+    Every array is written straight into the buffer (no raveled copy of each first), so an
+    array given as a broadcast placeholder (``np.broadcast_to``) costs nothing but its place:
+    the terminal-to-corner table is then filled in the buffer itself
+    (:func:`large_views` with ``writeable=True``).
+
+    ``run_slots`` (a power of two) reserves, in the same allocation, a second header before
+    this one and a cache after the arrays: :func:`reserved_run` hands that out once as a
+    polish run's buffer, which then shares every array with this one instead of copying them
+    (:func:`with_cache`).
     """
-    if slots & (slots - 1):
-        raise ValueError(f"cache slots must be a power of two, got {slots}")
-    parts = [np.ravel(np.asarray(getattr(g, name), dtype=np.float64)) for _, name in _ARRAYS]
+    for count, name in ((slots, "cache slots"), (run_slots, "run slots")):
+        if count & (count - 1):
+            raise ValueError(f"{name} must be a power of two, got {count}")
     header = np.zeros(HEADER)
     header[K], header[N], header[M] = len(g.xy), len(g.corner_dist), g.near.shape[1]
     header[CONVEX], header[ROUNDING], header[SLOTS] = float(g.convex), g.rounding, slots
     header[NX], header[NY] = g.grid_size
     header[X0], header[Y0], header[CELL] = g.grid
     offset = HEADER
-    for (slot, _), part in zip(_ARRAYS, parts, strict=True):
+    for slot, name in _ARRAYS:
         header[slot] = offset
-        offset += len(part)
+        offset += int(np.size(getattr(g, name)))
     header[CACHE_KEYS] = offset
     header[CACHE_VALUES] = offset + slots
     if g.reach.shape[0] == 0:
         header[REACH] = -1.0
-    return np.concatenate([header, *parts, np.full(slots, -1.0), np.zeros(slots)])
+    lead = HEADER if run_slots else 0
+    whole = np.empty(lead + offset + 2 * slots + 2 * run_slots)
+    out = whole[lead:]
+    out[:HEADER] = header
+    for slot, name in _ARRAYS:
+        part = getattr(g, name)
+        start = int(header[slot])
+        out[start : start + int(np.size(part))].reshape(np.shape(part))[...] = part
+    out[offset : offset + slots] = -1.0
+    out[offset + slots : offset + 2 * slots] = 0.0
+    if run_slots:
+        run = header.copy()
+        for slot, _ in _ARRAYS:
+            if run[slot] >= 0:
+                run[slot] += HEADER
+        run[SLOTS] = run_slots
+        run[CACHE_KEYS] = HEADER + offset + 2 * slots
+        run[CACHE_VALUES] = run[CACHE_KEYS] + run_slots
+        whole[:HEADER] = run
+        keys = int(run[CACHE_KEYS])
+        whole[keys : keys + run_slots] = -1.0
+        whole[keys + run_slots : keys + 2 * run_slots] = 0.0
+    return out
 
 
-def large_views(g: Geodesics, buffer: np.ndarray) -> Geodesics:
-    """``g`` with its two large float arrays (``reach``, ``corner_dist``) replaced by read-only
-    views into its packed ``buffer``, so that they are held once, not twice."""
+def reserved_run(buffer: np.ndarray) -> np.ndarray | None:
+    """The polish run's buffer that :func:`pack` reserved beside ``buffer`` (``run_slots``),
+    or ``None`` when it reserved none. It shares ``buffer``'s arrays and has a cache of its
+    own; the caller hands it to one thread only."""
+    whole = buffer.base
+    if not isinstance(whole, np.ndarray) or whole.ndim != 1 or whole.size != buffer.size + HEADER:
+        return None
+    if whole[SLOTS] <= 0 or whole[K] != buffer[K]:
+        return None
+    return whole
+
+
+def large_views(g: Geodesics, buffer: np.ndarray, *, writeable: bool = False) -> Geodesics:
+    """``g`` with its large float arrays (``reach``, ``corner_dist``, ``near_length``)
+    replaced by views into its packed ``buffer``, so that they are held once, not twice
+    (read-only unless ``writeable``, for filling them in place)."""
 
     def view(field: int, like: np.ndarray) -> np.ndarray:
-        if like.size == 0:
-            return like
+        if np.size(like) == 0:
+            return np.zeros(np.shape(like))
         offset = int(buffer[field])
-        out = buffer[offset : offset + like.size].reshape(like.shape).view()
-        out.flags.writeable = False
+        out = buffer[offset : offset + np.size(like)].reshape(np.shape(like)).view()
+        out.flags.writeable = writeable
         return out
 
-    return g._replace(reach=view(REACH, g.reach), corner_dist=view(CORNER_DIST, g.corner_dist))
+    return g._replace(
+        reach=view(REACH, g.reach),
+        corner_dist=view(CORNER_DIST, g.corner_dist),
+        near_length=view(NEAR_LENGTH, g.near_length),
+    )
 
 
 def with_cache(buffer: np.ndarray, slots: int) -> np.ndarray:

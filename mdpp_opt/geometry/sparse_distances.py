@@ -12,7 +12,9 @@ once and kept (:attr:`SparseDistances.candidates`).
 
 from __future__ import annotations
 
+import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -77,6 +79,8 @@ class SparseDistances:
     corner_predecessors: np.ndarray
     edges: int = 0
     _chains: dict[int, list[int]] = field(default_factory=dict, init=False, repr=False)
+    _runs: list[np.ndarray] = field(default_factory=list, init=False, repr=False)
+    _lock: threading.Lock = field(default_factory=threading.Lock, init=False, repr=False)
 
     @property
     def size(self) -> int:
@@ -102,6 +106,18 @@ class SparseDistances:
         ``"CEIL_2D"`` (:func:`~mdpp_opt.ordering.metric.metric_cost`)."""
         rounding = int(self.geodesics.rounding)
         return next(name for name, code in _ROUNDING.items() if code == rounding)
+
+    def polish_buffer(self, slots: int) -> np.ndarray:
+        """A buffer of these geodesics with a cache of ``slots`` of its own, for one polish run
+        (one thread). The first call with the slots reserved by packing gets that reserved
+        run, which shares every array with :attr:`buffer`; any other call a copy."""
+        with self._lock:
+            if not self._runs:
+                run = kernel.reserved_run(self.buffer)
+                self._runs.append(run if run is not None else np.zeros(0))
+                if run is not None and int(run[kernel.SLOTS]) == slots:
+                    return run
+        return kernel.with_cache(self.buffer, slots)
 
     def path(self, i: int, j: int) -> np.ndarray:
         """The shortest polyline from terminal ``i`` to terminal ``j``, as ``(m, 2)`` points."""
@@ -182,11 +198,16 @@ def sparse_distances(
     free_done = time.perf_counter()
     terminals = np.asarray(instance.terminals, dtype=float)
     labels = tuple(instance.terminal_label(i) for i in range(len(terminals)))
-    distances = sparse_terminal_distances(free, terminals, labels, timings, metric=instance.metric)
+    distances = sparse_terminal_distances(
+        free,
+        terminals,
+        labels,
+        timings,
+        metric=instance.metric,
+        check=lambda from_first: check_reachable(instance, from_first, labels),
+    )
     if timings is not None:
         timings["graph"] += free_done - started
-    k = distances.size
-    check_reachable(instance, distances.cost[np.zeros(k, dtype=np.int64), np.arange(k)], labels)
     return distances
 
 
@@ -197,8 +218,9 @@ def sparse_terminal_distances(
     timings: dict[str, float] | None = None,
     neighbours: int = NEIGHBOURS,
     metric: str = "euclidean",
+    check: Callable[[np.ndarray], None] | None = None,
 ) -> SparseDistances:
-    """The sparse F over ``terminals`` in ``free`` (no reachability check).
+    """The sparse F over ``terminals`` in ``free`` (reachability checked only by ``check``).
 
     Parameters
     ----------
@@ -216,6 +238,10 @@ def sparse_terminal_distances(
     metric
         How lengths are rounded (:func:`mdpp_opt.ordering.metric.metric_cost`): the costs of
         a TSPLIB file are rounded per arc.
+    check
+        Called with the geodesics from terminal 0 to every terminal before the candidates are
+        searched, to refuse unreachable terminals (raising) before that search: it would
+        measure an unreachable terminal against every other one.
     """
     started = time.perf_counter()
     terminals = np.asarray(terminals, dtype=float).reshape(-1, 2)
@@ -239,48 +265,60 @@ def sparse_terminal_distances(
     order = np.argsort(owner, kind="stable")
     seen_start = np.searchsorted(owner[order], np.arange(k + 1))
     seen_corner, seen_length = rows[seen][order], lengths[seen][order]
-    reach = np.zeros((0, n))
-    if 8 * k * n <= REACH_BUDGET:
-        reach = np.empty((k, n))
+    walls = Walls.build(free)
+    m = max(min(neighbours, k - 1), 0)
+    base = kernel.Geodesics(
+        xy=terminals,
+        clear=_clear_radii(free, terminals),
+        seen_start=seen_start,
+        seen_corner=seen_corner,
+        seen_length=seen_length,
+        # Placeholders, filled in the packed buffer itself (one copy of each, not three).
+        reach=np.broadcast_to(np.inf, (k, n) if 8 * k * n <= REACH_BUDGET else (0, n)),
+        corner_dist=corner_dist,
+        walls=np.column_stack([walls.ax, walls.ay, walls.bx, walls.by]),
+        grid=np.array([walls.x0, walls.y0, walls.cell]),
+        grid_size=np.array([walls.nx, walls.ny]),
+        cell_start=walls.start,
+        members=walls.members,
+        near=np.broadcast_to(-1.0, (k, m)),
+        near_length=np.broadcast_to(0.0, (k, m)),
+        convex=convex,
+        rounding=_ROUNDING[metric],
+    )
+    # One polish run (sparse routing's) gets its cache beside these arrays, not a copy.
+    buffer = kernel.pack(base, run_slots=kernel.cache_slots(k))
+    geodesics = kernel.large_views(base, buffer, writeable=True)
+    del corner_dist  # the buffer holds it from here on
+    if geodesics.reach.shape[0]:
         kernel.reach_table(
             seen_start.astype(np.int64),
             seen_corner.astype(np.int64),
             seen_length.astype(np.float64),
-            corner_dist,
-            reach,
+            geodesics.corner_dist,
+            geodesics.reach,
         )
-    walls = Walls.build(free)
-    base = {
-        "xy": terminals,
-        "clear": _clear_radii(free, terminals),
-        "seen_start": seen_start,
-        "seen_corner": seen_corner,
-        "seen_length": seen_length,
-        "reach": reach,
-        "corner_dist": corner_dist,
-        "walls": np.column_stack([walls.ax, walls.ay, walls.bx, walls.by]),
-        "grid": np.array([walls.x0, walls.y0, walls.cell]),
-        "grid_size": np.array([walls.nx, walls.ny]),
-        "cell_start": walls.start,
-        "members": walls.members,
-        "near": np.full((k, 0), -1),
-        "near_length": np.zeros((k, 0)),
-        "convex": convex,
-        "rounding": _ROUNDING[metric],
-    }
-    near, near_length = nearest_by_geodesic(kernel.Geodesics(**base), neighbours)
-    geodesics = kernel.Geodesics(**{**base, "near": near, "near_length": near_length})
-    del base, reach  # the buffer holds them from here on
-    buffer = kernel.pack(geodesics)
-    geodesics = kernel.large_views(geodesics, buffer)
+    if check is not None:  # before the candidates: an unreachable terminal would be measured
+        check(GeodesicCost(buffer)[np.zeros(k, dtype=np.int64), np.arange(k)])
+    near, near_length = nearest_by_geodesic(buffer, neighbours)
+    # Written only now: while the candidates are searched, no lookup may find a half list.
+    buffer[int(buffer[kernel.NEAR]) :][: near.size] = near.ravel()
+    geodesics.near_length[...] = near_length
+    geodesics = geodesics._replace(near=near)
+    for array in (geodesics.reach, geodesics.corner_dist, geodesics.near_length):
+        array.flags.writeable = False
     if timings is not None:
         timings["graph"] = graph_done - started
         timings["distances"] = time.perf_counter() - graph_done
     return SparseDistances(labels, geodesics, buffer, corners, corner_pred, len(rows))
 
 
-def nearest_by_geodesic(geodesics: kernel.Geodesics, count: int) -> tuple[np.ndarray, np.ndarray]:
+def nearest_by_geodesic(
+    geodesics: kernel.Geodesics | np.ndarray, count: int
+) -> tuple[np.ndarray, np.ndarray]:
     """Each terminal's ``count`` nearest other terminals by geodesic length, and the lengths.
+
+    ``geodesics``: the arrays, or already packed (:func:`~mdpp_opt.geometry.geodesic_kernel.pack`).
 
     Exact: the nearest by straight-line distance come first (a geodesic is never shorter than
     the segment), and where a geodesic among them is longer than the farthest of them (a wall
@@ -291,9 +329,13 @@ def nearest_by_geodesic(geodesics: kernel.Geodesics, count: int) -> tuple[np.nda
     near, lengths
         ``(k, m)`` arrays, nearest first, ``m = min(count, k - 1)``.
     """
-    xy = geodesics.xy
+    if isinstance(geodesics, kernel.Geodesics):
+        xy, buffer = geodesics.xy, kernel.pack(geodesics)
+    else:
+        buffer = geodesics
+        k = int(buffer[kernel.K])
+        xy = buffer[int(buffer[kernel.XY]) :][: 2 * k].reshape(k, 2)
     k = len(xy)
-    buffer = kernel.pack(geodesics)
     m = min(count, k - 1)
     if m <= 0:
         return np.full((k, 0), -1), np.zeros((k, 0))

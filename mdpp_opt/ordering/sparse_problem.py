@@ -16,7 +16,7 @@ from functools import cached_property
 import numpy as np
 
 from mdpp_opt.errors import SolverError
-from mdpp_opt.geometry.geodesic_kernel import with_cache
+from mdpp_opt.geometry.geodesic_kernel import cache_slots
 from mdpp_opt.geometry.sparse_distances import GeodesicCost, SparseDistances
 from mdpp_opt.ordering.problem import MAKESPAN, Problem
 
@@ -67,9 +67,9 @@ class SparseProblem(Problem):
     @property
     def kernel_costs(self) -> object:
         """What the compiled polish reads the costs from: the geodesics, with a cache of their
-        own (each call a new one: one per polish run, so runs in threads never share one)."""
-        slots = 1 << int(np.clip(np.ceil(np.log2(CACHE_SLOTS_PER_NODE * self.size)), 16, 23))
-        return with_cache(self.distances.buffer, slots)
+        own (each call a new one: one per polish run, so runs in threads never share one; the
+        first shares the arrays, :meth:`SparseDistances.polish_buffer`)."""
+        return self.distances.polish_buffer(cache_slots(self.size, CACHE_SLOTS_PER_NODE))
 
     @cached_property
     def candidates(self) -> np.ndarray:  # type: ignore[override]
