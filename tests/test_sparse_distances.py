@@ -207,3 +207,78 @@ def test_an_open_floor_needs_no_corners_and_every_length_is_straight() -> None:
     straight = np.hypot(*(points[:, None, :] - points[None, :, :]).transpose(2, 0, 1))
     assert len(sparse.corners) == 0
     assert np.array_equal(all_pairs(sparse), straight)
+
+
+def test_an_unreachable_terminal_is_refused_before_the_candidates_are_searched(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    # Issue 21: an isolated unreachable terminal made the candidate search measure it
+    # against every other terminal (its geodesics are all infinite) before the refusal.
+    from mdpp_opt.geometry import sparse_distances as module
+
+    ring = [
+        [(0, 0), (6, 0), (6, 1), (0, 1)],
+        [(0, 5), (6, 5), (6, 6), (0, 6)],
+        [(0, 1), (1, 1), (1, 5), (0, 5)],
+        [(5, 1), (6, 1), (6, 5), (5, 5)],
+    ]
+    rng = np.random.default_rng(2)
+    outside = rng.uniform([8, 0], [40, 30], (300, 2)).tolist()
+    instance = instance_from_mapping(
+        {"start": [-2, -2], "end": [8, 8], "tasks": [*outside, [3, 3]], "obstacles": ring}
+    )
+
+    def no_search(*args: object, **kwargs: object) -> None:
+        raise AssertionError("the candidates were searched before the refusal")
+
+    monkeypatch.setattr(module, "nearest_by_geodesic", no_search)
+    with pytest.raises(UnreachableError, match=r"task 300 at \(3, 3\) cannot be reached"):
+        sparse_distances(instance)
+
+
+def test_the_polish_run_shares_the_arrays_and_gets_a_cache_of_its_own() -> None:
+    instance = load_instance(INSTANCES / "tasks-1000.json")
+    free = free_space_of(instance)
+    terminals = np.asarray(instance.terminals, dtype=float)
+    sparse = sparse_terminal_distances(free, terminals)
+    slots = geodesic_kernel.cache_slots(sparse.size)
+    first = sparse.polish_buffer(slots)
+    assert np.shares_memory(first, sparse.buffer)  # no copy of the corner tables
+    assert first[geodesic_kernel.SLOTS] == slots and sparse.buffer[geodesic_kernel.SLOTS] == 0
+    second = sparse.polish_buffer(slots)  # a second run in another thread: its own copy
+    assert not np.shares_memory(second, sparse.buffer)
+    rng = np.random.default_rng(0)
+    rows, cols = rng.integers(0, sparse.size, (2, 2000))
+    plain = sparse.cost[rows, cols]
+    for buffer in (first, second, first):  # through each cache, twice: the same lengths
+        out = np.empty(len(rows))
+        geodesic_kernel.arcs(buffer, rows, cols, out)
+        assert np.array_equal(out, plain)
+
+
+def test_the_terminal_to_corner_table_is_held_once(monkeypatch: pytest.MonkeyPatch) -> None:
+    # The table (8 k n bytes: 0.4 GB at 20,000 tasks on freiburg-intel) was built, packed
+    # for the candidate search and packed again into the buffer: three at the peak. Now the
+    # buffer is packed once and the table filled in it.
+    instance = generate_instance(obstacles=20, tasks=400, seed=3, kind="nonconvex")
+    free = free_space_of(instance)
+    terminals = np.asarray(instance.terminals, dtype=float)
+    packs: list[np.ndarray] = []
+    tables: list[np.ndarray] = []
+    pack, reach_table = geodesic_kernel.pack, geodesic_kernel.reach_table
+
+    def counted_pack(*args, **kwargs):
+        packs.append(pack(*args, **kwargs))
+        return packs[-1]
+
+    def seen_table(*args):
+        tables.append(args[-1])
+        return reach_table(*args)
+
+    monkeypatch.setattr(geodesic_kernel, "pack", counted_pack)
+    monkeypatch.setattr(geodesic_kernel, "reach_table", seen_table)
+    sparse = sparse_terminal_distances(free, terminals)
+    assert len(packs) == 1 and packs[0] is sparse.buffer
+    assert len(tables) == 1 and np.shares_memory(tables[0], sparse.buffer)
+    assert np.array_equal(sparse.geodesics.reach, tables[0])
+    assert np.isfinite(sparse.geodesics.reach).any()
