@@ -8,6 +8,7 @@ import time
 from mdpp_opt.errors import SearchInterrupted, SolverError
 from mdpp_opt.fleet_plan import fleet_plan, fleet_problem
 from mdpp_opt.geometry.distances import distance_matrix
+from mdpp_opt.geometry.freespace import free_space_of
 from mdpp_opt.instance import Instance
 from mdpp_opt.ordering.metric import metric_cost
 from mdpp_opt.ordering.problem import Problem
@@ -35,7 +36,30 @@ SPARSE_SOLVERS = ("auto", "routing")
 """The solvers that order a sparse F."""
 
 MEMORY_SHARE = 0.8
-"""Most of the machine's memory a sparse plan may be estimated to need before it is refused."""
+"""Most of the machine's memory a plan may be estimated to need before it is refused."""
+
+# The peak memory of a plan (``benchmarks/memory.py``, ``benchmarks/results/memory.txt``:
+# estimate against the measured peak resident memory at 2,000 to 20,000 tasks on a generated
+# map and on freiburg-intel; a million tasks on an empty floor), for k terminals and n
+# corners of free space (reflex corners and pinch points).
+BASE_BYTES = 0.35 * 2**30
+"""Python, numpy, scipy, shapely, numba, OR-Tools and the instance: a small plan's peak."""
+DENSE_PAIR_BYTES = 95.0
+"""Per pair of terminals of a dense plan: F, its rounded copy, the integer matrix of the
+routing model and OR-Tools' own, the polish's matrix, the graph's terminal pairs."""
+DENSE_TERMINAL_CORNER_BYTES = 30.0
+"""Per terminal and corner of a dense plan: Dijkstra's distances and predecessors from every
+terminal over the graph, and the terminal-to-corner pairs of the visibility graph."""
+SPARSE_TERMINAL_BYTES = 3_500.0
+"""Per terminal of a sparse plan, corners aside: candidates, the bound's graph, the polish's
+route and moves, the plan's path and legs and their files (a million tasks on an empty floor:
+3.7 kB)."""
+SPARSE_TERMINAL_CORNER_BYTES = 10.0
+"""Per terminal and corner of a sparse plan: the terminal-to-corner table (8 bytes, held once:
+the candidate search and the polish read it in place) and the visibility pairs."""
+CORNER_PAIR_BYTES = 40.0
+"""Per pair of corners: their distances and paths (12 bytes) and the corner visibility graph
+while it is built."""
 
 
 def solve(
@@ -97,21 +121,25 @@ def solve(
         len(instance.obstacles),
         len(instance.tasks),
     )
+    free = free_space_of(instance)
+    free_done = time.perf_counter()
+    check_memory(instance, len(free.corners) + len(free.pinches))
     if sparse:
         from mdpp_opt.geometry.sparse_distances import sparse_distances
         from mdpp_opt.ordering.sparse_problem import SparseProblem
 
-        matrix = sparse_distances(instance, timings=timings)
+        matrix = sparse_distances(instance, free, timings=timings)
         cost = matrix.cost  # rounded per the instance's metric as it is computed
         problem = SparseProblem(matrix, 0, matrix.size - 1)
     else:
-        matrix = distance_matrix(instance, timings=timings)
+        matrix = distance_matrix(instance, free, timings=timings)
         cost = metric_cost(matrix.distances, instance.metric)
         problem = (
             fleet_problem(instance, cost)
             if instance.fleet
             else Problem.single(cost, 0, matrix.size - 1)
         )
+    timings["graph"] = timings.get("graph", 0.0) + (free_done - started)
     distances_done = time.perf_counter()
     if stop.requested:
         # Stopped before any order exists: there is no plan to return.
@@ -169,12 +197,29 @@ def check_size(instance: Instance, solver: str) -> None:
         )
     if solver not in SPARSE_SOLVERS:
         check_dense_size(instance, f"solver {solver!r}", "; use auto or routing")
-    need = sparse_memory(len(instance.terminals))
+    # Before free space is built: the terminals' share alone (corners only add to it).
+    _check_memory(t, sparse_memory(len(instance.terminals)), "")
+
+
+def check_memory(instance: Instance, corners: int) -> None:
+    """Refuse a plan whose estimated peak memory (:func:`memory_estimate`, from the terminals
+    and the ``corners`` of its free space) is more than :data:`MEMORY_SHARE` of the machine's.
+
+    Raises
+    ------
+    SolverError
+        ``20,000 tasks among 2,648 corners would need about 1.2 GiB of memory, more than ...``.
+    """
+    need = memory_estimate(len(instance.terminals), corners, uses_sparse_distances(instance))
+    _check_memory(len(instance.tasks), need, f" among {corners:,} corners")
+
+
+def _check_memory(tasks: int, need: float, where: str) -> None:
     have = _physical_memory()
     if have is not None and need > MEMORY_SHARE * have:
         raise SolverError(
-            f"{t:,} tasks would need about {need / 2**30:.1f} GiB of memory, more than"
-            f" {MEMORY_SHARE:.0%} of this machine's {have / 2**30:.1f} GiB"
+            f"{tasks:,} tasks{where} would need about {need / 2**30:.1f} GiB of memory, more"
+            f" than {MEMORY_SHARE:.0%} of this machine's {have / 2**30:.1f} GiB"
         )
 
 
@@ -199,11 +244,44 @@ def _dense_gib(instance: Instance) -> float:
     return 8 * len(instance.terminals) ** 2 / 2**30
 
 
-def sparse_memory(k: int) -> float:
-    """Bytes a sparse plan of ``k`` terminals is estimated to need at its peak: about 3 kB per
-    terminal (distances, candidates, the polish's cache, the plan and its files), measured at
-    100,000 tasks on 8 obstacles (``benchmarks/results/huge.txt``), on top of 0.4 GB."""
-    return 0.4 * 2**30 + 3_000.0 * k
+def memory_estimate(k: int, corners: int, sparse: bool) -> float:
+    """Bytes a plan of ``k`` terminals among ``corners`` corners is estimated to need at its
+    peak (the whole process), within 1.5x of the measured peak on the benchmark maps.
+
+    Dense (up to :data:`DENSE_MAX_TASKS` tasks): :data:`DENSE_PAIR_BYTES` per pair of
+    terminals and :data:`DENSE_TERMINAL_CORNER_BYTES` per terminal and corner; sparse:
+    :func:`sparse_memory`. Both add :data:`CORNER_PAIR_BYTES` per pair of corners and
+    :data:`BASE_BYTES`.
+    """
+    if sparse:
+        return sparse_memory(k, corners)
+    return (
+        BASE_BYTES
+        + DENSE_PAIR_BYTES * k * k
+        + DENSE_TERMINAL_CORNER_BYTES * k * corners
+        + CORNER_PAIR_BYTES * corners * corners
+    )
+
+
+def sparse_memory(k: int, corners: int = 0) -> float:
+    """Bytes a sparse plan of ``k`` terminals among ``corners`` corners is estimated to need
+    at its peak: :data:`SPARSE_TERMINAL_BYTES` per terminal, the terminal-to-corner table
+    when it is kept (:data:`SPARSE_TERMINAL_CORNER_BYTES` per terminal and corner, up to its
+    budget), the polish's cache, :data:`CORNER_PAIR_BYTES` per pair of corners, and
+    :data:`BASE_BYTES`. Without ``corners`` it is the least any such plan needs."""
+    from mdpp_opt.geometry.geodesic_kernel import cache_slots
+    from mdpp_opt.geometry.sparse_distances import REACH_BUDGET
+
+    table = SPARSE_TERMINAL_CORNER_BYTES * k * corners
+    if 8 * k * corners > REACH_BUDGET:  # not kept: every pair through both terminals' corners
+        table = 2.0 * 8 * k * 20  # the visible corners of each, about 20
+    return (
+        BASE_BYTES
+        + SPARSE_TERMINAL_BYTES * k
+        + table
+        + 16.0 * cache_slots(k)
+        + CORNER_PAIR_BYTES * corners * corners
+    )
 
 
 def _physical_memory() -> int | None:
