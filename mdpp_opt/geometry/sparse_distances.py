@@ -289,7 +289,7 @@ def sparse_terminal_distances(
     # One polish run (sparse routing's) gets its cache beside these arrays, not a copy.
     buffer = kernel.pack(base, run_slots=kernel.cache_slots(k))
     geodesics = kernel.large_views(base, buffer, writeable=True)
-    del corner_dist  # the buffer holds it from here on
+    del base, corner_dist  # the buffer holds the corner distances from here on
     if geodesics.reach.shape[0]:
         kernel.reach_table(
             seen_start.astype(np.int64),
