@@ -43,21 +43,25 @@ MEMORY_SHARE = 0.8
 # map and on freiburg-intel; a million tasks on an empty floor), for k terminals and n
 # corners of free space (reflex corners and pinch points).
 BASE_BYTES = 0.35 * 2**30
-"""Python, numpy, scipy, shapely, numba, OR-Tools and the instance: a small plan's peak."""
+"""Python, numpy, scipy, shapely, numba, OR-Tools and the instance: a small dense plan's
+peak."""
+SPARSE_BASE_BYTES = 0.28 * 2**30
+"""The same for a sparse plan (no OR-Tools model; 20,000 tasks among 37 corners peak at
+0.36 GiB)."""
 DENSE_PAIR_BYTES = 95.0
 """Per pair of terminals of a dense plan: F, its rounded copy, the integer matrix of the
 routing model and OR-Tools' own, the polish's matrix, the graph's terminal pairs."""
-DENSE_TERMINAL_CORNER_BYTES = 30.0
+DENSE_TERMINAL_CORNER_BYTES = 45.0
 """Per terminal and corner of a dense plan: Dijkstra's distances and predecessors from every
 terminal over the graph, and the terminal-to-corner pairs of the visibility graph."""
-SPARSE_TERMINAL_BYTES = 3_500.0
+SPARSE_TERMINAL_BYTES = 3_800.0
 """Per terminal of a sparse plan, corners aside: candidates, the bound's graph, the polish's
 route and moves, the plan's path and legs and their files (a million tasks on an empty floor:
-3.7 kB)."""
+about 3.8 kB)."""
 SPARSE_TERMINAL_CORNER_BYTES = 10.0
 """Per terminal and corner of a sparse plan: the terminal-to-corner table (8 bytes, held once:
 the candidate search and the polish read it in place) and the visibility pairs."""
-CORNER_PAIR_BYTES = 40.0
+CORNER_PAIR_BYTES = 20.0
 """Per pair of corners: their distances and paths (12 bytes) and the corner visibility graph
 while it is built."""
 
@@ -249,9 +253,9 @@ def memory_estimate(k: int, corners: int, sparse: bool) -> float:
     peak (the whole process), within 1.5x of the measured peak on the benchmark maps.
 
     Dense (up to :data:`DENSE_MAX_TASKS` tasks): :data:`DENSE_PAIR_BYTES` per pair of
-    terminals and :data:`DENSE_TERMINAL_CORNER_BYTES` per terminal and corner; sparse:
-    :func:`sparse_memory`. Both add :data:`CORNER_PAIR_BYTES` per pair of corners and
-    :data:`BASE_BYTES`.
+    terminals, :data:`DENSE_TERMINAL_CORNER_BYTES` per terminal and corner,
+    :data:`CORNER_PAIR_BYTES` per pair of corners and :data:`BASE_BYTES`; sparse:
+    :func:`sparse_memory`.
     """
     if sparse:
         return sparse_memory(k, corners)
@@ -268,7 +272,7 @@ def sparse_memory(k: int, corners: int = 0) -> float:
     at its peak: :data:`SPARSE_TERMINAL_BYTES` per terminal, the terminal-to-corner table
     when it is kept (:data:`SPARSE_TERMINAL_CORNER_BYTES` per terminal and corner, up to its
     budget), the polish's cache, :data:`CORNER_PAIR_BYTES` per pair of corners, and
-    :data:`BASE_BYTES`. Without ``corners`` it is the least any such plan needs."""
+    :data:`SPARSE_BASE_BYTES`. Without ``corners`` it is the least any such plan needs."""
     from mdpp_opt.geometry.geodesic_kernel import cache_slots
     from mdpp_opt.geometry.sparse_distances import REACH_BUDGET
 
@@ -276,7 +280,7 @@ def sparse_memory(k: int, corners: int = 0) -> float:
     if 8 * k * corners > REACH_BUDGET:  # not kept: every pair through both terminals' corners
         table = 2.0 * 8 * k * 20  # the visible corners of each, about 20
     return (
-        BASE_BYTES
+        SPARSE_BASE_BYTES
         + SPARSE_TERMINAL_BYTES * k
         + table
         + 16.0 * cache_slots(k)
