@@ -30,7 +30,15 @@ from huge import CURRENT, fmt, measure, say, solve_run, table, warm
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_WORK = ROOT / "benchmarks" / ".cache" / "memory"
-INTEL = ROOT.parent / "shared" / "maps" / "freiburg_intel" / "intel.yaml"
+# ../shared/maps beside the checkout (or beside the folder of worktrees holding it).
+INTEL = next(
+    (
+        folder / "shared" / "maps" / "freiburg_intel" / "intel.yaml"
+        for folder in (ROOT.parent, ROOT.parent.parent)
+        if (folder / "shared" / "maps" / "freiburg_intel" / "intel.yaml").exists()
+    ),
+    ROOT.parent / "shared" / "maps" / "freiburg_intel" / "intel.yaml",
+)
 MAPS = {
     "generated": ["--obstacles", "8", "--kind", "nonconvex"],
     "freiburg-intel": ["--map", str(INTEL), "--robot-radius", "0.2"],
