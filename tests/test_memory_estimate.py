@@ -6,13 +6,13 @@ from __future__ import annotations
 import importlib
 import re
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 
 from mdpp_opt.errors import SolverError
 from mdpp_opt.generate import generate_instance
 from mdpp_opt.readers import load_instance
-from mdpp_opt.readers.json_instance import instance_from_mapping
 
 solve_module = importlib.import_module("mdpp_opt.solve")
 RESULTS = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "memory.txt"
@@ -61,9 +61,12 @@ def test_a_million_tasks_on_an_empty_floor_fit_a_16_gib_machine(
 ) -> None:
     # Issue 21: such a list plans (4.1 GB measured); the estimate must not refuse it.
     monkeypatch.setattr(solve_module, "_physical_memory", lambda: 16 * 2**30)
-    instance = instance_from_mapping({"start": [0, 0], "tasks": [[1, 1]] * 1_000_000})
+    # Only the counts matter (a real million-task instance takes 15 s to build and check).
+    instance = SimpleNamespace(tasks=range(1_000_000), terminals=range(1_000_002), fleet=False)
     solve_module.check_size(instance, "auto")
     solve_module.check_memory(instance, 0)
+    measured = 4.06 * 2**30  # benchmarks/results/huge.txt, the million part
+    assert measured / 1.5 <= solve_module.memory_estimate(1_000_002, 0, True) <= 1.5 * measured
 
 
 def test_what_fits_is_let_through() -> None:
