@@ -258,7 +258,7 @@ def test_the_polish_run_shares_the_arrays_and_gets_a_cache_of_its_own() -> None:
 
 def test_the_terminal_to_corner_table_is_held_once(monkeypatch: pytest.MonkeyPatch) -> None:
     # The table (8 k n bytes: 0.4 GB at 20,000 tasks on freiburg-intel) was built, packed
-    # for the candidate search and packed again into the buffer: three at the peak. Now the
+    # for the candidate search and packed again into the buffer: two at a time. Now the
     # buffer is packed once and the table filled in it.
     instance = generate_instance(obstacles=20, tasks=400, seed=3, kind="nonconvex")
     free = free_space_of(instance)

@@ -273,7 +273,7 @@ def sparse_terminal_distances(
         seen_start=seen_start,
         seen_corner=seen_corner,
         seen_length=seen_length,
-        # Placeholders, filled in the packed buffer itself (one copy of each, not three).
+        # Placeholders, filled in the packed buffer itself (one copy of each, not two).
         reach=np.broadcast_to(np.inf, (k, n) if 8 * k * n <= REACH_BUDGET else (0, n)),
         corner_dist=corner_dist,
         walls=np.column_stack([walls.ax, walls.ay, walls.bx, walls.by]),
