@@ -135,7 +135,9 @@ def test_close_to_the_dense_bound(k: int, kind: str, least: float) -> None:
     cost = cdist(points, points)
     upper = sequence_length(cost, nearest_neighbour(cost, 0, k - 1, np.arange(1, k - 1)))
     dense = dense_bound(cost, 300, upper)
-    sparse = bound(points, cost, 0, k - 1, Stop(solution_limit=300), upper=upper)
+    # 300 iterations whatever the load: the default deadline (1.1 s at 1,000 nodes) cut the
+    # ascent short on a machine shared with other jobs, well before 300.
+    sparse = bound(points, cost, 0, k - 1, Stop.within(600).limited(300), upper=upper)
     assert least * dense <= sparse <= upper
 
 
@@ -252,9 +254,11 @@ def test_sixteen_thousand_coincident_points_keep_a_half_second_limit() -> None:
     sparse_lower_bound(warm, 0, 49, arcs_of(warm), Stop(solution_limit=2))  # compiled, loaded
     points = np.zeros((16_000, 2))
     points[-1] = (1.0, 0.0)  # the end; the optimum is 1
-    began = time.perf_counter()
+    # This thread's CPU time, not the wall clock: on a loaded machine the 0.5 s deadline
+    # comes after far less work, and the old code's quadratic set-up alone took 0.8 s of it.
+    began = time.thread_time()
     value = sparse_lower_bound(points, 0, 15_999, arcs_of(points), Stop.within(0.5))
-    assert time.perf_counter() - began < 0.75
+    assert time.thread_time() - began < 0.75
     assert 0.99 <= value <= 1.0
 
 
