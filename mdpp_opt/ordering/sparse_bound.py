@@ -49,7 +49,9 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from mdpp_opt.ordering.sparse_bound_kernel import (
+    CROWDED,
     Layout,
+    expand_neighbours,
     group_minima,
     hub_tree,
     kruskal,
@@ -82,6 +84,18 @@ _MAX_GROUPS = 2048
 _CELLS_PER_NODE = 4
 
 
+METRIC_SLACK: dict[str, tuple[float, float]] = {
+    "euclidean": (0.0, 0.0),
+    "EUC_2D": (0.5, 0.0),
+    "CEIL_2D": (1e-9, 1e-9),
+}
+"""Per metric, ``(slack, shrink)``: every cost is at least ``d (1 - shrink) - slack`` for a
+straight line ``d`` (and at least 0). Geodesics are never shorter than the line; TSPLIB's
+``nint`` (``floor(d + 0.5)``) is more than ``d - 0.5``; ``CEIL_2D`` is ``ceil`` of ``d`` less
+``1e-9`` of it (:func:`~mdpp_opt.ordering.metric.metric_cost` forgives float noise), so at
+least ``d - 1e-9 max(1, d)``."""
+
+
 def sparse_bound_time(k: int) -> float:
     """Default seconds for ``k`` nodes, when ``stop`` has no deadline: 1.1 s at 1,000, 6.5 s at
     10,000, 60.5 s at 100,000.
@@ -110,22 +124,30 @@ def neighbour_graph(
     -------
     rows, cols, radius
         The pairs ``rows[e] < cols[e]``, each once, joining every point to its ``neighbours``
-        nearest others (coincident points count as others; ties broken by the k-d tree), and
+        nearest others (coincident points count as others, and come first; ties broken by
+        the k-d tree), and
         ``radius[i]``, the distance from ``i`` to the farthest of its own. Every pair not
         listed is at least ``max(radius[i], radius[j])`` apart.
     """
     k = len(points)
-    distance, index = cKDTree(points).query(points, neighbours + 1)
-    index = index.reshape(k, neighbours + 1)
-    distance = distance.reshape(k, neighbours + 1)
-    # Each row holds the point itself, except when more than ``neighbours`` others coincide
-    # with it: then drop the row's last entry instead, so that every row keeps ``neighbours``.
-    keep = index != np.arange(k)[:, None]
-    keep[keep.all(axis=1), -1] = False
-    near = index[keep].reshape(k, neighbours)
-    # Rows are sorted by distance: a point the query did not return, or the one dropped, is
-    # at least as far as the last one kept.
-    radius = distance[keep].reshape(k, neighbours)[:, -1]
+    # One k-d tree query per distinct site: thousands of coincident points would make the
+    # tree scan all of them for each of them (a leaf it cannot split), quadratic time.
+    sites, site = np.unique(points, axis=0, return_inverse=True)
+    site = site.reshape(-1).astype(np.int64)
+    members = np.argsort(site, kind="stable").astype(np.int64)
+    block_start = np.zeros(len(sites) + 1, dtype=np.int64)
+    np.cumsum(np.bincount(site, minlength=len(sites)), out=block_start[1:])
+    # Itself and ``neighbours`` more sites always hold ``neighbours`` other points.
+    probe = min(neighbours + 1, len(sites))
+    distance, index = cKDTree(sites).query(sites, probe)
+    index = np.asarray(index, dtype=np.int64).reshape(len(sites), probe)
+    distance = np.asarray(distance, dtype=np.float64).reshape(len(sites), probe)
+    # The site itself first (a tie at distance 0 could only be a -0.0 twin of it).
+    rank = np.where(index == np.arange(len(sites))[:, None], -1.0, distance)
+    order = np.argsort(rank, axis=1, kind="stable")
+    index = np.take_along_axis(index, order, axis=1)
+    distance = np.take_along_axis(distance, order, axis=1)
+    near, radius = expand_neighbours(site, block_start, members, index, distance, neighbours)
     first = np.repeat(np.arange(k, dtype=np.int64), neighbours)
     second = near.ravel().astype(np.int64)
     low, high = np.minimum(first, second), np.maximum(first, second)
@@ -200,6 +222,7 @@ def sparse_lower_bound(
     *,
     upper: float | None = None,
     neighbours: int = DEFAULT_NEIGHBOURS,
+    metric: str = "euclidean",
 ) -> float:
     """A proven lower bound on the shortest path ``start -> every node once -> end``.
 
@@ -212,8 +235,9 @@ def sparse_lower_bound(
         whose closing arc then costs 0).
     arc_lengths
         ``arc_lengths(rows, cols)`` gives the true costs of arcs ``(rows[e], cols[e])``:
-        symmetric, and never below the straight-line distance (geodesics among obstacles).
-        Called once, for the ``O(k * neighbours)`` arcs of the sparse graph.
+        symmetric, and never below the straight-line distance (geodesics among obstacles)
+        less what ``metric`` allows. Called once, for the ``O(k * neighbours)`` arcs of the
+        sparse graph.
     stop
         Deadline of the ascent (:func:`sparse_bound_time` when it has none), stop requests,
         and a solution limit counted in subgradient iterations (for repeatable runs). Every
@@ -223,6 +247,11 @@ def sparse_lower_bound(
         bound meets it (the route is then optimal).
     neighbours
         Euclidean neighbours per node in the sparse graph (memory ``O(k * neighbours)``).
+    metric
+        How the costs were rounded from lengths (:data:`METRIC_SLACK`): ``"euclidean"``
+        (unrounded), or TSPLIB's ``"EUC_2D"`` (``nint``, which can be up to 0.5 below the
+        straight line) or ``"CEIL_2D"``. Every arc outside the sparse graph is bounded by its
+        straight line less that slack.
 
     Returns
     -------
@@ -232,7 +261,8 @@ def sparse_lower_bound(
     Raises
     ------
     ValueError
-        If ``start`` or ``end`` is no node, they are equal, or ``neighbours < 1``.
+        If ``start`` or ``end`` is no node, they are equal, ``neighbours < 1``, or the
+        metric is unknown.
     """
     points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     k = len(points)
@@ -240,10 +270,14 @@ def sparse_lower_bound(
         raise ValueError(f"start {start} and end {end} must be two different nodes of {k}")
     if neighbours < 1:
         raise ValueError(f"neighbours must be at least 1, got {neighbours}")
+    if metric not in METRIC_SLACK:
+        raise ValueError(f"unknown metric {metric!r} (choose from {', '.join(METRIC_SLACK)})")
     stop = stop.or_within(sparse_bound_time(k))
     if k == 2:  # the only route
         return float(np.asarray(arc_lengths(np.array([start]), np.array([end])))[0])
-    return _Ascent(points, start, end, min(neighbours, k - 1), arc_lengths).run(stop, upper)
+    slack, shrink = METRIC_SLACK[metric]
+    ascent = _Ascent(points, start, end, min(neighbours, k - 1), arc_lengths, slack, shrink)
+    return ascent.run(stop, upper)
 
 
 class _Ascent:
@@ -254,12 +288,23 @@ class _Ascent:
     """
 
     def __init__(
-        self, points: np.ndarray, start: int, end: int, m: int, arc_lengths: ArcLengths
+        self,
+        points: np.ndarray,
+        start: int,
+        end: int,
+        m: int,
+        arc_lengths: ArcLengths,
+        slack: float = 0.0,
+        shrink: float = 0.0,
+        crowded: int = CROWDED,
     ) -> None:
         k = len(points)
         rows, cols, radius = neighbour_graph(points, m)
         cost = np.asarray(arc_lengths(rows, cols), dtype=np.float64)
         grid = _Grid.over(points, radius)
+        # From here on R is the least cost of an arc outside G (the straight line's floor).
+        radius = np.maximum(radius * (1.0 - shrink) - slack, 0.0)
+        self.slack, self.shrink = slack, shrink
         self.label = np.argsort(grid.cell, kind="stable")
         where = np.empty(k, dtype=np.int64)
         where[self.label] = np.arange(k)
@@ -279,6 +324,7 @@ class _Ascent:
         self.layout = Layout(
             np.ascontiguousarray(points[self.label]), cell, first, grid.columns, grid.rows,
             grid.width, radius, least_radius, self.start, adjacency_start, adjacency,
+            crowded, slack, shrink,
         )  # fmt: skip
         self.arc_lengths = arc_lengths
         # No pair outside G (tiny instances): then there is nothing to repair.
@@ -331,8 +377,9 @@ class _Ascent:
             # from, not on the hub's: they get the degree.
             dv[stars] = np.where(partner[others] >= 0, partner[others], v[stars])
             first, second, weight, owner_a, owner_b = hub_tree(
-                self.box, self.least, low_pi, low_pi_at, low_star, hub, partner
-            )
+                self.box, self.least, low_pi, low_pi_at, low_star, hub, partner,
+                self.slack, self.shrink,
+            )  # fmt: skip
             used = stars.stop + len(first)
             tree = slice(stars.stop, used)
             u[tree], v[tree], w[tree] = hub[first], hub[second], weight
