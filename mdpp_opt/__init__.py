@@ -6,6 +6,7 @@ Public API::
     plan = solve(instance, solver="auto", time_limit=10, seed=0)
     matrix = distance_matrix(instance)
     plans = solve_many(["a.json", "b.json"], solver="held-karp")  # on Dask, in input order
+    new_instance, new_plan = replan(instance, plan, {"position": [3, 4], "done": [0]})
 
 The names are imported on first use (PEP 562), not with the package: every ``mdpp`` command is
 a new process, and ``import mdpp_opt`` (which ``mdpp --help`` does too) would otherwise load
@@ -27,6 +28,7 @@ if TYPE_CHECKING:
     from mdpp_opt.instance import Instance, Task
     from mdpp_opt.plan import Leg, Plan
     from mdpp_opt.readers import load_instance
+    from mdpp_opt.replan.api import replan
     from mdpp_opt.solve import solve
 
 _SOURCES: dict[str, str] = {
@@ -42,6 +44,7 @@ _SOURCES: dict[str, str] = {
     "Leg": "mdpp_opt.plan",
     "Plan": "mdpp_opt.plan",
     "load_instance": "mdpp_opt.readers",
+    "replan": "mdpp_opt.replan.api",
     "solve": "mdpp_opt.solve",
     "solve_many": "mdpp_opt.batch.api",
 }
@@ -58,6 +61,7 @@ __all__ = [
     "UnreachableError",
     "distance_matrix",
     "load_instance",
+    "replan",
     "solve",
     "solve_many",
 ]

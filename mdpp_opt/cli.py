@@ -249,6 +249,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_plot_command(commands)
     _add_generate_command(commands)
     _add_batch_command(commands)
+    from mdpp_opt.replan.command import add_parser as add_replan_parser  # replan: issue 24
+
+    add_replan_parser(commands)
     return parser
 
 

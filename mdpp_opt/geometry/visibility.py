@@ -124,7 +124,11 @@ class VisibilityGraph:
 
 
 def build_visibility_graph(
-    free: FreeSpace, terminals: np.ndarray, *, between_terminals: bool = True
+    free: FreeSpace,
+    terminals: np.ndarray,
+    *,
+    between_terminals: bool = True,
+    among_corners: bool = True,
 ) -> VisibilityGraph:
     """Test every candidate pair of nodes and keep the free, tangent ones.
 
@@ -139,6 +143,10 @@ def build_visibility_graph(
         pairs and each terminal's corners only (``O(k n)`` pairs instead of ``O(k^2)``): what
         the sparse distances need (:mod:`mdpp_opt.geometry.sparse_distances`), which decide
         a pair of terminals only when it is asked for.
+    among_corners
+        Whether to test pairs of two corners (or pinch points) too. Without them the graph
+        holds only the pairs with a terminal: what a re-plan needs when the corner graph of
+        the same free space is cached (:mod:`mdpp_opt.replan.geometry`).
     """
     corners = free.corners
     n = len(corners)
@@ -175,6 +183,9 @@ def build_visibility_graph(
     for first in range(0, rows_end, block_rows):
         last = min(rows_end, first + block_rows)
         i, j = _tangent_pairs(nodes, n, to_prev, to_next, slack, first, last)
+        if not among_corners:
+            with_terminal = j >= n + len(free.pinches)
+            i, j = i[with_terminal], j[with_terminal]
         stats["tangent"] += len(i)
         keep = ~prefilter.blocked(nodes, i, j)
         i, j = i[keep], j[keep]

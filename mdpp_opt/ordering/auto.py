@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 from mdpp_opt.ordering.problem import Problem
-from mdpp_opt.ordering.result import FEASIBLE, OPTIMAL, Incumbent, OrderResult
+from mdpp_opt.ordering.result import FEASIBLE, OPTIMAL, Incumbent, OrderResult, Route
 from mdpp_opt.ordering.stop import Stop
 
 ENUMERATE_MAX_TASKS = 6
@@ -55,6 +55,7 @@ def auto(
     *,
     seed: int = 0,
     incumbent: Incumbent | None = None,
+    initial: Route | None = None,
 ) -> OrderResult:
     """Solve with the solver measured best for the size.
 
@@ -63,6 +64,9 @@ def auto(
     problem, stop, seed, incumbent
         As for every solver; without a deadline the routing-then-proof path gets
         :data:`PROOF_DEFAULT_TIME` seconds.
+    initial
+        A route to start from (a re-plan's old order): routing's first route, and through
+        it the polish and CP-SAT's hint; the exact solvers of small sizes just solve.
 
     Returns
     -------
@@ -94,9 +98,10 @@ def auto(
     from mdpp_opt.ordering.routing import routing
 
     if k > CP_SAT_MAX_NODES:
-        return replace(routing(problem, stop, seed=seed, incumbent=incumbent), solver="routing")
+        result = routing(problem, stop, seed=seed, incumbent=incumbent, initial=initial)
+        return replace(result, solver="routing")
     return _routing_then_proof(
-        problem, stop.or_within(PROOF_DEFAULT_TIME), routing_share(k), seed, incumbent
+        problem, stop.or_within(PROOF_DEFAULT_TIME), routing_share(k), seed, incumbent, initial
     )
 
 
@@ -106,9 +111,11 @@ def hinted_cp_sat(
     *,
     seed: int = 0,
     incumbent: Incumbent | None = None,
+    initial: Route | None = None,
 ) -> OrderResult:
     """The registry's ``cp-sat``: :func:`~mdpp_opt.ordering.cp_sat.cp_sat` hinted with a short
-    routing run (:data:`HINT_SHARE` of the time, at most ``0.2 + k / 100`` seconds).
+    routing run (:data:`HINT_SHARE` of the time, at most ``0.2 + k / 100`` seconds), which
+    starts from ``initial`` when given.
 
     Without a deadline CP-SAT's default limit applies
     (:data:`~mdpp_opt.ordering.cp_sat.DEFAULT_TIME_LIMIT`).
@@ -118,18 +125,26 @@ def hinted_cp_sat(
     refuse_too_large(problem)  # at once, not after the routing hint
     stop = (stop or Stop()).or_within(DEFAULT_TIME_LIMIT)
     share = min(HINT_SHARE, (0.2 + problem.size / 100) / max(stop.remaining(), 1e-9))
-    result = _routing_then_proof(problem, stop, share, seed, incumbent)
+    result = _routing_then_proof(problem, stop, share, seed, incumbent, initial)
     return replace(result, solver=None)
 
 
 def _routing_then_proof(
-    problem: Problem, stop: Stop, share: float, seed: int, incumbent: Incumbent | None
+    problem: Problem,
+    stop: Stop,
+    share: float,
+    seed: int,
+    incumbent: Incumbent | None,
+    initial: Route | None = None,
 ) -> OrderResult:
-    """``routing`` for ``share`` of the time, then ``cp-sat`` from its route for the rest."""
+    """``routing`` for ``share`` of the time (from ``initial`` when given), then ``cp-sat``
+    from its route for the rest."""
     from mdpp_opt.ordering.cp_sat import cp_sat
     from mdpp_opt.ordering.routing import routing
 
-    routed = routing(problem, stop.share(share), seed=seed, incumbent=incumbent, bound=False)
+    routed = routing(
+        problem, stop.share(share), seed=seed, incumbent=incumbent, bound=False, initial=initial
+    )
     if stop.requested:
         return replace(routed, solver="routing")
     proved = cp_sat(problem, stop, seed=seed, incumbent=incumbent, hint=routed.sequence)

@@ -96,6 +96,7 @@ def routing(
     incumbent: Incumbent | None = None,
     bound: bool = True,
     polish: bool = True,
+    initial: Route | None = None,
 ) -> OrderResult:
     """Near-shortest order of the tasks by OR-Tools routing, region search and the polish.
 
@@ -123,6 +124,10 @@ def routing(
         On :attr:`~mdpp_opt.ordering.problem.Problem.polishable` problems, give OR-Tools the first
         part of the search time and the polish portfolio the rest (:data:`POLISH_SHARE`,
         :data:`POLISH_SHARE_SMALL` up to 200 nodes).
+    initial
+        A route (``start .. end``) to start from, e.g. the old order of a re-plan
+        (:mod:`mdpp_opt.replan`): OR-Tools' search begins at it instead of its own first
+        solution, and the region search and the polish follow from there.
 
     Returns
     -------
@@ -160,7 +165,9 @@ def routing(
         if incumbent is not None:
             incumbent.offer(OrderResult.single(route, length))
 
-    sequence = first_route(problem, or_tools, regions=regions, incumbent=incumbent)
+    sequence = first_route(
+        problem, or_tools, regions=regions, incumbent=incumbent, initial=initial
+    )
     if regions and not stop.requested:
         sequence = _improve_by_regions(problem, sequence, or_tools, seed, offer)
     if polishing and not stop.requested:
@@ -188,6 +195,7 @@ def first_route(
     *,
     regions: bool,
     incumbent: Incumbent | None = None,
+    initial: Route | None = None,
 ) -> Route:
     """OR-Tools' route: the first solution, then guided local search on the whole route.
 
@@ -203,6 +211,9 @@ def first_route(
         nodes; above, only the first route).
     incumbent
         Receives improving routes (at most every :data:`_OFFER_INTERVAL` seconds).
+    initial
+        A route to start the local search from (OR-Tools' ``ReadAssignmentFromRoutes``)
+        instead of a first-solution strategy.
 
     Returns
     -------
@@ -265,8 +276,13 @@ def first_route(
         # requests and stays free for Python's Ctrl-C handler. CancelSearch is OR-Tools'
         # thread-safe way to end a search early; it still returns the best solution found.
         # It waits for the first solution, so a stopped search still returns a route.
+        start = _assignment(model, manager, initial) if initial is not None else None
         return run_cancellable(
-            lambda: model.SolveWithParameters(params),
+            lambda: (
+                model.SolveWithParameters(params)
+                if start is None
+                else model.SolveFromAssignmentWithParameters(start, params)
+            ),
             model.CancelSearch,
             lambda: stop.requested and found[0],
             "mdpp-routing",
@@ -289,6 +305,17 @@ def first_route(
     if incumbent is not None:
         incumbent.offer(OrderResult.single(route, problem.length(route)))
     return route
+
+
+def _assignment(
+    model: pywrapcp.RoutingModel, manager: pywrapcp.RoutingIndexManager, route: Route
+) -> pywrapcp.Assignment:
+    """The assignment of vehicle 0 driving ``route`` (its tasks; the ends are fixed)."""
+    tasks = [manager.NodeToIndex(int(node)) for node in route[1:-1]]
+    assignment = model.ReadAssignmentFromRoutes([tasks], True)
+    if assignment is None:
+        raise SolverError("the initial route is not a route of this problem")
+    return assignment
 
 
 def _route(
