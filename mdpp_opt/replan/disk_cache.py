@@ -13,9 +13,11 @@ The disk cache is safe by construction rather than by locking:
 - *atomic writes*: a value goes to a temporary file in the cache directory, then
   :func:`os.replace` puts it in place: a reader sees a whole old file or a whole new one, and
   two writers of the same key write the same content;
-- *verified reads*: each file holds its key, its kind and the SHA-256 of its payload; a file
-  that is truncated, corrupt, of another key or another format version is a miss (it is built
-  again and replaced), never an error.
+- *verified reads*: each file holds its key, its kind, its payload's size and CRC-32 (a
+  checksum against torn or damaged files; the key is already the content hash, and a CRC reads
+  the corner tables of a large map twice as fast as SHA-256 would); a file that is truncated,
+  corrupt, of another key or another format version is a miss (it is built again and
+  replaced), never an error.
 
 Values stored on disk are :class:`Storable`: plain numpy arrays in and out, no pickle (a cache
 file is data, never code).
@@ -29,6 +31,7 @@ import logging
 import os
 import tempfile
 import threading
+import zlib
 from collections.abc import Callable
 from pathlib import Path
 from typing import ClassVar, Protocol, TypeVar, runtime_checkable
@@ -40,7 +43,7 @@ logger = logging.getLogger(__name__)
 T = TypeVar("T")
 
 MAGIC = b"MDPP-CACHE\n"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 MAX_BYTES = 2 * 2**30
 """Most bytes the disk cache keeps; beyond it the least recently used files go."""
 
@@ -166,7 +169,7 @@ class DiskCache:
             raise ValueError("another key or format version")
         if len(payload) != header["bytes"]:
             raise ValueError("truncated")
-        if hashlib.sha256(payload).hexdigest() != header["sha256"]:
+        if zlib.crc32(payload) != header["crc32"]:
             raise ValueError("checksum mismatch")
         kind = self.kinds[header["kind"]]
         arrays = {}
@@ -181,9 +184,9 @@ class DiskCache:
         for name, array in arrays.items():
             table.append([name, array.dtype.str, list(array.shape), offset, array.nbytes])
             offset += array.nbytes
-        digest = hashlib.sha256()
+        crc = 0
         for array in arrays.values():
-            digest.update(memoryview(array).cast("B"))
+            crc = zlib.crc32(_raw(array), crc)
         header = json.dumps(
             {
                 "version": FORMAT_VERSION,
@@ -191,7 +194,7 @@ class DiskCache:
                 "kind": value.kind,
                 "arrays": table,
                 "bytes": offset,
-                "sha256": digest.hexdigest(),
+                "crc32": crc,
             }
         ).encode("utf-8")
         target = self.path(key)
@@ -207,7 +210,7 @@ class DiskCache:
                 out.write(len(header).to_bytes(8, "little"))
                 out.write(header)
                 for array in arrays.values():
-                    out.write(memoryview(array).cast("B"))
+                    out.write(_raw(array))
             os.replace(temporary, target)  # atomic: readers see the old file or this one
         except OSError as exc:
             logger.info("cannot write cache file %s (%s)", target, exc)
@@ -247,3 +250,8 @@ def content_key(*parts: bytes | str) -> str:
         digest.update(len(data).to_bytes(8, "little"))
         digest.update(data)
     return digest.hexdigest()
+
+
+def _raw(array: np.ndarray) -> np.ndarray:
+    """The bytes of a C-contiguous array, as a flat ``uint8`` view (empty arrays too)."""
+    return array.reshape(-1).view(np.uint8)

@@ -291,7 +291,8 @@ def build_corner_tables(instance: Instance) -> CornerTables:
     # Explicit zero-length edges (corners shared by two rings) stay in the sparse format.
     adjacency = coo_array((weight, (tail, head)), shape=(n, n)).tocsr()
     dist, pred = dijkstra(adjacency, directed=True, return_predecessors=True)
-    return CornerTables(free, dist, pred.astype(np.int32))
+    # Node numbers fit 16 bits on any map whose corner tables fit the memory: half the file.
+    return CornerTables(free, dist, pred.astype(np.int16 if n < 2**15 else np.int32))
 
 
 def covers(tables: CornerTables, points: np.ndarray) -> np.ndarray:
