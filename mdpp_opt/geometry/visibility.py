@@ -174,18 +174,17 @@ def build_visibility_graph(
     rows: list[np.ndarray] = []
     cols: list[np.ndarray] = []
     stats = {"pairs": total * (total - 1) // 2, "tangent": 0, "exact_tests": 0}
-    block_rows = max(1, BLOCK_PAIRS // max(total, 1))
+    block_rows = max(1, BLOCK_PAIRS // max(total if among_corners else total - n, 1))
     # Nodes are ordered corners, pinches, terminals and pairs run from a row to later nodes:
     # rows over the corners and pinches alone leave out exactly the pairs of two terminals.
     rows_end = total if between_terminals else n + len(free.pinches)
+    # Without pairs of two corners, the columns start at the terminals.
+    columns_from = 0 if among_corners else n + len(free.pinches)
     if not between_terminals:
         stats["pairs"] = rows_end * (rows_end - 1) // 2 + rows_end * (total - rows_end)
     for first in range(0, rows_end, block_rows):
         last = min(rows_end, first + block_rows)
-        i, j = _tangent_pairs(nodes, n, to_prev, to_next, slack, first, last)
-        if not among_corners:
-            with_terminal = j >= n + len(free.pinches)
-            i, j = i[with_terminal], j[with_terminal]
+        i, j = _tangent_pairs(nodes, n, to_prev, to_next, slack, first, last, columns_from)
         stats["tangent"] += len(i)
         keep = ~prefilter.blocked(nodes, i, j)
         i, j = i[keep], j[keep]
@@ -211,8 +210,10 @@ def _tangent_pairs(
     slack: np.ndarray,
     first: int,
     last: int,
+    columns_from: int = 0,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Pairs ``(i, j)``, ``first <= i < last``, ``i < j``, tangent at every corner end.
+    """Pairs ``(i, j)``, ``first <= i < last``, ``i < j``, ``columns_from <= j``, tangent at
+    every corner end.
 
     A cheap sufficient test for splitting (:func:`_wedges`) runs at both ends on dense
     ``rows x later nodes`` blocks (no index arrays) of about :data:`TANGENT_PAIRS` pairs, which
@@ -224,12 +225,13 @@ def _tangent_pairs(
     total = len(nodes)
     x, y = np.ascontiguousarray(nodes[:, 0]), np.ascontiguousarray(nodes[:, 1])
     bx, by, inside = _wedges(to_prev, to_next, slack, total)
-    step = max(1, TANGENT_PAIRS // max(1, total - first))
+    step = max(1, TANGENT_PAIRS // max(1, total - max(first, columns_from)))
     found_i: list[np.ndarray] = []
     found_j: list[np.ndarray] = []
     for top in range(first, last, step):
         bottom = min(last, top + step)
-        rows, later = slice(top, bottom), slice(top + 1, total)
+        column = max(top + 1, columns_from)
+        rows, later = slice(top, bottom), slice(column, total)
         dx = x[None, later] - x[rows, None]
         dy = y[None, later] - y[rows, None]
         length2 = dx * dx + dy * dy
@@ -241,7 +243,7 @@ def _tangent_pairs(
         keep &= along * along <= length2
         i, j = np.nonzero(keep)
         i += top
-        j += top + 1
+        j += column
         ahead = j > i
         found_i.append(i[ahead])
         found_j.append(j[ahead])

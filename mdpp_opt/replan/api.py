@@ -39,16 +39,16 @@ BOUND_SHARE = 0.25
 
 
 def default_time_limit(tasks: int) -> float:
-    """Seconds a re-plan searches by default: ``0.25 + t / 2000`` (0.33 s at 150 tasks,
-    0.75 s at 1,000). It starts from the old order, which needs repair, not a search."""
-    return 0.25 + tasks / 2000
+    """Seconds a re-plan searches by default: ``0.05 + t / 2000`` (0.125 s at 150 tasks,
+    0.55 s at 1,000). It starts from the old order, which needs repair, not a search."""
+    return 0.05 + tasks / 2000
 
 
 def default_cache() -> DiskCache:
     """The disk cache under the user cache directory, holding corner and terminal tables."""
-    from mdpp_opt.replan.geometry import CornerTables, TerminalTable
+    from mdpp_opt.replan.geometry import BareSpace, CornerTables, TerminalTable
 
-    return DiskCache(kinds=(CornerTables, TerminalTable))
+    return DiskCache(kinds=(BareSpace, CornerTables, TerminalTable))
 
 
 def replan(
@@ -194,9 +194,9 @@ def _distances(
     new = applied.instance
     labels = terminal_labels(new)
     matrix = None
-    if cacheable(new):
-        matrix = cached_distances(old, new, cache, labels, timings)
     try:
+        if cacheable(new):
+            matrix = cached_distances(old, new, cache, labels, timings)
         if matrix is None:
             matrix = distance_matrix(new, timings=timings)  # names what lies outside
             timings["new_terminals"] = float(matrix.size)

@@ -70,7 +70,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         "--time-limit",
         type=_seconds,
         metavar="S",
-        help="seconds for the search (default 0.25 + tasks / 2000)",
+        help="seconds for the search (default 0.05 + tasks / 2000)",
     )
     parser.add_argument("--seed", type=_seed, default=0, help="seed for randomised searches")
     cache = parser.add_mutually_exclusive_group()

@@ -173,6 +173,25 @@ class CornerTables:
 
 
 @dataclass(frozen=True, eq=False)
+class BareSpace:
+    """The grid map's free space without any terminal (every component, nothing protected):
+    which terminals the cached corner tables must be built around (:func:`anchors_of`)."""
+
+    kind: ClassVar[str] = "bare-space"
+
+    tester: object
+
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        return {"tester": np.frombuffer(shapely.to_wkb(self.tester), dtype=np.uint8)}
+
+    @classmethod
+    def from_arrays(cls, arrays: dict[str, np.ndarray]) -> BareSpace:
+        tester = shapely.from_wkb(arrays["tester"].tobytes())
+        shapely.prepare(tester)
+        return cls(tester)
+
+
+@dataclass(frozen=True, eq=False)
 class TerminalTable:
     """Terminals, the corners each sees, and F among them.
 
@@ -213,13 +232,29 @@ class TerminalTable:
         return cls(**arrays)
 
 
-def map_free_space(instance: Instance) -> FreeSpace:
+def map_free_space(
+    instance: Instance,
+    anchors: np.ndarray | None = None,
+    labels: tuple[str, ...] | None = None,
+) -> FreeSpace:
     """The free space of the instance's map, obstacles and radius, without its terminals.
 
     As :func:`~mdpp_opt.geometry.freespace.build_free_space`, but the occupancy grid is
-    extracted without terminals (every free component kept, no vertex protected), so the
-    result serves every terminal of every re-plan; terminals are checked by the caller
-    (:func:`covers`). Only for :func:`cacheable` instances.
+    extracted only for ``anchors`` (default none: every free component kept, no vertex
+    protected), so the result serves every terminal of every re-plan that shares them;
+    terminals are checked by the caller (:func:`covers`). Only for :func:`cacheable`
+    instances.
+
+    Parameters
+    ----------
+    instance
+        The map, obstacles, boundary and radius.
+    anchors
+        ``(m, 2)`` points for the grid extraction, as its terminals: the first one's
+        component is kept, and each is protected from the simplification (and joined to the
+        region by its exact free neighbourhood where the grid's inflation is too cautious).
+    labels
+        Their names in messages.
 
     Raises
     ------
@@ -255,7 +290,7 @@ def map_free_space(instance: Instance) -> FreeSpace:
     grid_region, raster = None, None
     grid = instance.grid
     if grid is not None:
-        extracted = grid_free_space(grid, radius, instance.unknown_free)
+        extracted = grid_free_space(grid, radius, instance.unknown_free, anchors, labels)
         origin = np.array(grid.to_lattice(0.0, 0.0), dtype=float)
         along_x = np.array(grid.to_lattice(1.0, 0.0), dtype=float) - origin
         along_y = np.array(grid.to_lattice(0.0, 1.0), dtype=float) - origin
@@ -278,9 +313,14 @@ def map_free_space(instance: Instance) -> FreeSpace:
     return FreeSpace(region, tolerance, tester, corners, prev, nxt, pinches, raster)
 
 
-def build_corner_tables(instance: Instance) -> CornerTables:
-    """Free space, corner visibility graph and all-pairs corner distances of ``instance``."""
-    free = map_free_space(instance)
+def build_corner_tables(
+    instance: Instance,
+    anchors: np.ndarray | None = None,
+    labels: tuple[str, ...] | None = None,
+) -> CornerTables:
+    """Free space (:func:`map_free_space`), corner visibility graph and all-pairs corner
+    distances of ``instance``."""
+    free = map_free_space(instance, anchors, labels)
     graph = build_visibility_graph(free, np.zeros((0, 2)))
     n = graph.n_corners
     if n == 0:
@@ -474,18 +514,33 @@ def cached_distances(
     table, and only the new terminals' rows computed; ``None`` when a terminal of ``new`` lies
     outside the cached free space (the caller builds F the ordinary way, which names it).
 
+    On a grid map the corner tables are built around anchors (:func:`anchors_of`): the end
+    (its component is the one every terminal must share) and the few terminals that only
+    the exact neighbourhood of their cell joins to free space. Both are part of the key.
+
     ``timings`` receives ``graph`` (corner tables, found or built) and ``distances`` (the
     terminal rows), and ``new_terminals``, how many rows were computed.
     """
     started = time.perf_counter()
-    key = geometry_key(new)
-    tables = cache.get(key, lambda: build_corner_tables(new))
-    graph_done = time.perf_counter()
     points = np.asarray(new.terminals, dtype=float)
+    key = geometry_key(new)
+    anchors, anchor_labels = None, None
+    if new.grid is not None:
+        bare = cache.get(content_key("bare", key), lambda: BareSpace(map_free_space(new).tester))
+        outside = np.flatnonzero(~shapely.covers(bare.tester, shapely.points(points)))
+        end = len(points) - 1 if not new.fleet else new.route_nodes()[1][0]
+        chosen = [end, *(int(i) for i in outside if i != end)]
+        anchors = points[chosen]
+        anchor_labels = tuple(labels[i] for i in chosen)
+        key = content_key(key, np.ascontiguousarray(anchors).tobytes())
+    tables = cache.get(key, lambda: build_corner_tables(new, anchors, anchor_labels))
+    graph_done = time.perf_counter()
     if not covers(tables, points).all():
         return None
     old_points = np.asarray(old.terminals, dtype=float)
-    previous = cache.get(terminal_key(key, old_points), lambda: terminal_table(tables, old_points)[0])
+    previous = cache.get(
+        terminal_key(key, old_points), lambda: terminal_table(tables, old_points)[0]
+    )
     computed = [0]
 
     def build_new() -> TerminalTable:
