@@ -205,7 +205,7 @@ def _distances(
             _check_cut_off(new, matrix.distances, r, labels)
         check_reachable(new, matrix.distances[0], labels)
     except InstanceError as exc:
-        raise _as_position(exc, new) from None
+        raise _as_event(exc, applied) from None
     return matrix
 
 
@@ -224,13 +224,18 @@ def _check_cut_off(instance: Instance, distances: np.ndarray, start: int, labels
         )
 
 
-def _as_position(exc: InstanceError, instance: Instance) -> InstanceError:
-    """An error about a route's start is one about the events' position."""
+def _as_event(exc: InstanceError, applied: Replanned) -> InstanceError:
+    """An error about a route's start is one about the events' position; one about an added
+    task, about the events' ``add`` entry."""
     message, element = str(exc), exc.element or ""
     if element == "start" or element.endswith(" start"):
         who = "position" if element == "start" else f"{element[: -len(' start')]} position"
-        message = message.replace(element, f"events: {who}", 1)
-        return InstanceError(message, "position")
+        return InstanceError(message.replace(element, f"events: {who}", 1), "position")
+    tasks = applied.instance.tasks
+    for i, old in enumerate(applied.old_index):
+        if old is None and element in (task_label(tasks[i], i), f"task {i}"):
+            j = i - applied.old_index.index(None)
+            return InstanceError(message.replace(element, f"events: add {j}", 1), f"add {j}")
     return exc
 
 
