@@ -86,8 +86,32 @@ def events(plan: dict, done: int, added: list, removed: int, seed: int) -> dict:
 
 def part_map(work: Path, rows: list[str]) -> None:
     inst, extra = work / "map150.json", work / "map15.json"
-    mdpp("generate", "--map", str(MAP), "--tasks", "150", "--seed", "1", "--robot-radius", "0.2", "-o", str(inst))
-    mdpp("generate", "--map", str(MAP), "--tasks", "15", "--seed", "2", "--robot-radius", "0.2", "-o", str(extra))
+    mdpp(
+        "generate",
+        "--map",
+        str(MAP),
+        "--tasks",
+        "150",
+        "--seed",
+        "1",
+        "--robot-radius",
+        "0.2",
+        "-o",
+        str(inst),
+    )
+    mdpp(
+        "generate",
+        "--map",
+        str(MAP),
+        "--tasks",
+        "15",
+        "--seed",
+        "2",
+        "--robot-radius",
+        "0.2",
+        "-o",
+        str(extra),
+    )
     old = work / "map150.plan.json"
     mdpp("solve", str(inst), "-o", str(old), "--time-limit", "10", "-q")
     plan = json.loads(old.read_text())
@@ -101,11 +125,31 @@ def part_map(work: Path, rows: list[str]) -> None:
     env = {"XDG_CACHE_HOME": str(cache)}
     new_plan, new_inst = work / "map.new.plan.json", work / "map.new.json"
     args = [str(inst), str(old)]
-    cold_cache = mdpp("replan", *args, str(work / "map.events.json"), "-o", str(new_plan), "--instance-out", str(new_inst), "-q", env=env)
+    cold_cache = mdpp(
+        "replan",
+        *args,
+        str(work / "map.events.json"),
+        "-o",
+        str(new_plan),
+        "--instance-out",
+        str(new_inst),
+        "-q",
+        env=env,
+    )
     shutil.rmtree(cache, ignore_errors=True)
     mdpp("replan", *args, str(work / "map.other.json"), "-o", str(work / "x.json"), "-q", env=env)
     warm = [
-        mdpp("replan", *args, str(work / "map.events.json"), "-o", str(new_plan), "--instance-out", str(new_inst), "-q", env=env)
+        mdpp(
+            "replan",
+            *args,
+            str(work / "map.events.json"),
+            "-o",
+            str(new_plan),
+            "--instance-out",
+            str(new_inst),
+            "-q",
+            env=env,
+        )
         for _ in range(1)
     ]
     # The new instance's own rows are cached now; the next re-plans compute them again.
@@ -114,9 +158,21 @@ def part_map(work: Path, rows: list[str]) -> None:
         for file in cache.rglob("*.bin"):
             if file.stat().st_size < 5_000_000:
                 file.unlink()  # the terminal tables only; the corner tables stay
-        mdpp("replan", *args, str(work / "map.other.json"), "-o", str(work / "x.json"), "-q", env=env)
+        mdpp(
+            "replan", *args, str(work / "map.other.json"), "-o", str(work / "x.json"), "-q", env=env
+        )
         warm_runs.append(
-            mdpp("replan", *args, str(work / "map.events.json"), "-o", str(new_plan), "--instance-out", str(new_inst), "-q", env=env)
+            mdpp(
+                "replan",
+                *args,
+                str(work / "map.events.json"),
+                "-o",
+                str(new_plan),
+                "--instance-out",
+                str(new_inst),
+                "-q",
+                env=env,
+            )
         )
     warm_s = float(np.median(warm_runs + warm))
     replan_len = length(new_plan)
@@ -127,8 +183,8 @@ def part_map(work: Path, rows: list[str]) -> None:
     rows += [
         f"map 150 tasks ({MAP.name}, 753,024 cells): 20 done, 15 added, 5 removed, robot mid-leg",
         f"  mdpp replan, cold cache        {cold_cache:7.2f} s",
-        f"  mdpp replan, warm cache        {warm_s:7.2f} s   (median of {len(warm_runs) + len(warm)};"
-        f" target <= 1.5 s)",
+        f"  mdpp replan, warm cache        {warm_s:7.2f} s"
+        f"   (median of {len(warm_runs) + len(warm)}; target <= 1.5 s)",
         f"  cold mdpp solve, defaults      {cold:7.2f} s   replan / cold = {warm_s / cold:.3f}"
         " (target <= 0.35)",
         f"  route: replan {replan_len:.3f}, cold solve {length(cold_plan):.3f}, cold 30 s"
@@ -158,9 +214,9 @@ def library_call(inst: Path, old: Path, events_file: Path, other_file: Path) -> 
         started = time.perf_counter()
         replan(instance, plan, ev, cache=cache, seed=seed)
         times.append(time.perf_counter() - started)
-        cache_keys = [k for k in cache._values]  # noqa: SLF001 - drop the new rows again
+        cache_keys = [k for k in cache._values]
         for key in cache_keys[2:]:
-            del cache._values[key]  # noqa: SLF001
+            del cache._values[key]
     return float(np.median(times))
 
 
@@ -198,13 +254,41 @@ def part_long(work: Path, rows: list[str]) -> None:
     env = {"XDG_CACHE_HOME": str(cache)}
     new_plan, new_inst = work / "t1000.new.plan.json", work / "t1000.new.json"
     args = [str(inst), str(old)]
-    cold_cache = mdpp("replan", *args, str(work / "t1000.events.json"), "-o", str(new_plan), "--instance-out", str(new_inst), "-q", env=env)
+    cold_cache = mdpp(
+        "replan",
+        *args,
+        str(work / "t1000.events.json"),
+        "-o",
+        str(new_plan),
+        "--instance-out",
+        str(new_inst),
+        "-q",
+        env=env,
+    )
     runs = []
     for _ in range(3):
         shutil.rmtree(cache, ignore_errors=True)
-        mdpp("replan", *args, str(work / "t1000.other.json"), "-o", str(work / "x.json"), "-q", env=env)
+        mdpp(
+            "replan",
+            *args,
+            str(work / "t1000.other.json"),
+            "-o",
+            str(work / "x.json"),
+            "-q",
+            env=env,
+        )
         runs.append(
-            mdpp("replan", *args, str(work / "t1000.events.json"), "-o", str(new_plan), "--instance-out", str(new_inst), "-q", env=env)
+            mdpp(
+                "replan",
+                *args,
+                str(work / "t1000.events.json"),
+                "-o",
+                str(new_plan),
+                "--instance-out",
+                str(new_inst),
+                "-q",
+                env=env,
+            )
         )
     warm_s = float(np.median(runs))
     ref_plan = work / "t1000.ref.plan.json"

@@ -31,15 +31,34 @@ def write(folder: Path, name: str, data: object) -> str:
 
 def test_replan_writes_a_plan_and_an_instance_that_replan_again(planned, tmp_path, monkeypatch):
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
-    folder, plan_file, plan = planned
+    _, plan_file, plan = planned
     order = plan["order"]
     leg = plan["legs"][2]["path"]
-    events = {"position": leg[len(leg) // 2], "done": order[:2], "remove": [order[-1]],
-              "add": [{"id": "n1", "xy": [20.0, 15.0]}], "keep": 2}
+    events = {
+        "position": leg[len(leg) // 2],
+        "done": order[:2],
+        "remove": [order[-1]],
+        "add": [{"id": "n1", "xy": [20.0, 15.0]}],
+        "keep": 2,
+    }
     new_plan, new_inst = tmp_path / "new.json", tmp_path / "new-inst.json"
-    code = main(["replan", str(WAREHOUSE), str(plan_file), write(tmp_path, "ev.json", events),
-                 "-o", str(new_plan), "-o", str(tmp_path / "new.geojson"),
-                 "-o", str(tmp_path / "route.yaml"), "--instance-out", str(new_inst), "-q"])
+    code = main(
+        [
+            "replan",
+            str(WAREHOUSE),
+            str(plan_file),
+            write(tmp_path, "ev.json", events),
+            "-o",
+            str(new_plan),
+            "-o",
+            str(tmp_path / "new.geojson"),
+            "-o",
+            str(tmp_path / "route.yaml"),
+            "--instance-out",
+            str(new_inst),
+            "-q",
+        ]
+    )
     assert code == 0
     instance = load_instance(new_inst)
     assert instance.start == tuple(events["position"])
@@ -52,8 +71,19 @@ def test_replan_writes_a_plan_and_an_instance_that_replan_again(planned, tmp_pat
     assert list((tmp_path / "cache" / "mdpp-opt").glob("*.bin"))  # the cache was written
     # A re-plan of the re-plan names the tasks by the ids the first one gave them.
     second = {"done": [ids[again.order[0]]], "remove": ["n1"]}
-    code = main(["replan", str(new_inst), str(new_plan), write(tmp_path, "ev2.json", second),
-                 "-o", str(tmp_path / "new2.json"), "--instance-out", str(tmp_path / "i2.json"), "-q"])
+    code = main(
+        [
+            "replan",
+            str(new_inst),
+            str(new_plan),
+            write(tmp_path, "ev2.json", second),
+            "-o",
+            str(tmp_path / "new2.json"),
+            "--instance-out",
+            str(tmp_path / "i2.json"),
+            "-q",
+        ]
+    )
     assert code == 0
     assert "n1" not in [t.id for t in load_instance(tmp_path / "i2.json").tasks]
 
@@ -65,7 +95,10 @@ def test_replan_writes_a_plan_and_an_instance_that_replan_again(planned, tmp_pat
         ({"done": [1], "remove": [1]}, "error: events: task 'A2-5' is both done and removed"),
         ({"keep": 11}, "error: events: keep 11 is more than the 10 tasks left in the order"),
         ({"position": [6.0, 5.5]}, "error: events: position at (6, 5.5) lies inside obstacle 0"),
-        ({"position": [200.0, 10.0]}, "error: events: position at (200, 10) lies outside the boundary"),
+        (
+            {"position": [200.0, 10.0]},
+            "error: events: position at (200, 10) lies outside the boundary",
+        ),
         ({"add": [[6.0, 5.5]]}, "error: events: add 0 at (6, 5.5) lies inside obstacle 0"),
         ({"position": "here"}, "error: events"),
     ],
@@ -73,8 +106,19 @@ def test_replan_writes_a_plan_and_an_instance_that_replan_again(planned, tmp_pat
 def test_bad_events_exit_2_naming_it_and_write_nothing(planned, tmp_path, capsys, events, message):
     _, plan_file, _ = planned
     out, inst = tmp_path / "new.json", tmp_path / "inst.json"
-    code = main(["replan", str(WAREHOUSE), str(plan_file), write(tmp_path, "ev.json", events),
-                 "-o", str(out), "--instance-out", str(inst), "--no-cache"])
+    code = main(
+        [
+            "replan",
+            str(WAREHOUSE),
+            str(plan_file),
+            write(tmp_path, "ev.json", events),
+            "-o",
+            str(out),
+            "--instance-out",
+            str(inst),
+            "--no-cache",
+        ]
+    )
     err = capsys.readouterr().err
     assert code == 2
     assert err.startswith(message), err
@@ -85,8 +129,17 @@ def test_bad_events_exit_2_naming_it_and_write_nothing(planned, tmp_path, capsys
 def test_a_plan_of_another_instance_exits_2(planned, tmp_path, capsys):
     _, plan_file, _ = planned
     other = ROOT / "instances" / "maze.json"
-    code = main(["replan", str(other), str(plan_file), write(tmp_path, "ev.json", {}),
-                 "-o", str(tmp_path / "x.json"), "--no-cache"])
+    code = main(
+        [
+            "replan",
+            str(other),
+            str(plan_file),
+            write(tmp_path, "ev.json", {}),
+            "-o",
+            str(tmp_path / "x.json"),
+            "--no-cache",
+        ]
+    )
     assert code == 2
     assert "plan" in capsys.readouterr().err
     assert not (tmp_path / "x.json").exists()
@@ -102,13 +155,24 @@ def test_a_position_walled_in_is_cut_off(tmp_path, capsys):
             [[12, 2], [12.5, 2], [12.5, 8], [12, 8]],
             [[15.5, 2], [16, 2], [16, 8], [15.5, 8]],
         ],
-        "start": [1, 1], "end": [1, 9], "tasks": [[5, 5], [8, 2]],
+        "start": [1, 1],
+        "end": [1, 9],
+        "tasks": [[5, 5], [8, 2]],
     }
     inst = write(tmp_path, "walled.json", instance)
     plan = tmp_path / "plan.json"
     assert main(["solve", inst, "-o", str(plan), "-q"]) == 0
-    code = main(["replan", inst, str(plan), write(tmp_path, "ev.json", {"position": [14, 5]}),
-                 "-o", str(tmp_path / "x.json"), "--no-cache"])
+    code = main(
+        [
+            "replan",
+            inst,
+            str(plan),
+            write(tmp_path, "ev.json", {"position": [14, 5]}),
+            "-o",
+            str(tmp_path / "x.json"),
+            "--no-cache",
+        ]
+    )
     err = capsys.readouterr().err
     assert code == 2 and "events: position at (14, 5)" in err and "cut off" in err, err
 
@@ -121,7 +185,19 @@ def test_outputs_are_checked_before_any_work(planned, tmp_path, capsys):
     assert main(["replan", str(WAREHOUSE), str(plan_file), ev, "-o", str(plan_file)]) == 2
     assert "is an input file" in capsys.readouterr().err
     assert main(["replan", str(WAREHOUSE), str(plan_file), ev, "-o", str(tmp_path / "p.txt")]) == 2
-    assert main(["replan", str(WAREHOUSE), str(plan_file), ev, "--instance-out", str(tmp_path / "i.geojson")]) == 2
+    assert (
+        main(
+            [
+                "replan",
+                str(WAREHOUSE),
+                str(plan_file),
+                ev,
+                "--instance-out",
+                str(tmp_path / "i.geojson"),
+            ]
+        )
+        == 2
+    )
 
 
 def test_the_library_call_is_exported():

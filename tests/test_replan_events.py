@@ -35,7 +35,12 @@ def test_tasks_left_keep_their_ids_and_get_their_old_index_otherwise():
     instance = square(ids={1: "shelf-1", 4: "shelf-4"})
     plan = plan_of(instance, (3, 1, 0, 2, 5, 4))
     events = events_from_mapping(
-        {"position": [5, 5], "done": ["shelf-1", 3], "remove": [5], "add": [[7, 7], {"id": "n1", "xy": [8, 8]}]}
+        {
+            "position": [5, 5],
+            "done": ["shelf-1", 3],
+            "remove": [5],
+            "add": [[7, 7], {"id": "n1", "xy": [8, 8]}],
+        }
     )
     done = apply_events(instance, plan, events)
     new = done.instance
@@ -50,15 +55,21 @@ def test_tasks_left_keep_their_ids_and_get_their_old_index_otherwise():
 
 def test_a_replan_of_a_replan_names_the_same_tasks_the_same_way():
     instance = square()
-    first = apply_events(instance, plan_of(instance, (0, 1, 2, 3, 4, 5)), events_from_mapping({"done": [0, 1]}))
+    first = apply_events(
+        instance, plan_of(instance, (0, 1, 2, 3, 4, 5)), events_from_mapping({"done": [0, 1]})
+    )
     again = first.instance
-    second = apply_events(again, plan_of(again, (0, 1, 2, 3)), events_from_mapping({"done": ["2"], "remove": ["5"]}))
+    second = apply_events(
+        again, plan_of(again, (0, 1, 2, 3)), events_from_mapping({"done": ["2"], "remove": ["5"]})
+    )
     assert [t.id for t in second.instance.tasks] == ["3", "4"]
 
 
 def test_added_tasks_without_id_never_take_an_id_in_use():
     instance = square(tasks=3, ids={0: "3"})
-    done = apply_events(instance, plan_of(instance, (0, 1, 2)), events_from_mapping({"add": [[5, 5]]}))
+    done = apply_events(
+        instance, plan_of(instance, (0, 1, 2)), events_from_mapping({"add": [[5, 5]]})
+    )
     assert [t.id for t in done.instance.tasks] == ["3", "1", "2", "4"]
 
 
@@ -111,7 +122,11 @@ def fleet() -> tuple[Instance, FleetPlan]:
 def test_fleet_events_move_each_named_robot_and_keep_the_others():
     instance, plan = fleet()
     events = events_from_mapping(
-        {"robots": {"r1": {"position": [2, 2], "done": [0], "keep": 1}}, "remove": [4], "add": [[6, 6]]}
+        {
+            "robots": {"r1": {"position": [2, 2], "done": [0], "keep": 1}},
+            "remove": [4],
+            "add": [[6, 6]],
+        }
     )
     done = apply_events(instance, plan, events)
     r1, r2 = done.instance.robots
@@ -130,7 +145,10 @@ def test_fleet_events_move_each_named_robot_and_keep_the_others():
         ({"done": [0]}, "the instance is a fleet: give position, done and keep per robot"),
         ({"robots": {"r2": {"keep": 4}}}, "keep 4 is more than the 3 tasks left in robot 'r2'"),
         ({"robots": {"r1": {"done": [0]}, "r2": {"done": [0]}}}, "task 0 is listed as done twice"),
-        ({"robots": {"r1": {"position": [1, 1]}}, "position": [1, 1]}, "both 'robots' and a top-level"),
+        (
+            {"robots": {"r1": {"position": [1, 1]}}, "position": [1, 1]},
+            "both 'robots' and a top-level",
+        ),
     ],
 )
 def test_bad_fleet_events_name_the_element(events, message):

@@ -63,8 +63,12 @@ def test_ten_rounds_of_events_visit_every_task_once():
     instance = load_instance(ROOT / "instances" / "warehouse.json")
     radius = instance.robot_radius
     rng = np.random.default_rng(7)
-    free = shapely.Polygon(instance.boundary).buffer(-radius * 1.5).difference(
-        shapely.union_all([shapely.Polygon(r) for r in instance.obstacles]).buffer(radius * 1.5)
+    free = (
+        shapely.Polygon(instance.boundary)
+        .buffer(-radius * 1.5)
+        .difference(
+            shapely.union_all([shapely.Polygon(r) for r in instance.obstacles]).buffer(radius * 1.5)
+        )
     )
     x0, y0, x1, y1 = free.bounds
 
@@ -89,12 +93,20 @@ def test_ten_rounds_of_events_visit_every_task_once():
         driven, reached, position = drive(plan, finish, float(rng.uniform(0.2, 0.8)))
         driven_all.extend(driven if not driven_all else driven[1:])
         done = [ids[t] for t in reached if t != "end"]
-        add = [{"id": f"new-{fresh + j}", "xy": free_point()} for j in range(3 if round_ == 0 else 2)]
+        add = [
+            {"id": f"new-{fresh + j}", "xy": free_point()} for j in range(3 if round_ == 0 else 2)
+        ]
         fresh += len(add)
         left = [ids[t] for t in plan.order if ids[t] not in done]
         remove = [left[-1]] if round_ % 3 == 1 and len(left) > 2 else []
         keep = 1 if round_ % 2 == 0 and len(left) - len(remove) > 1 else 0
-        events = {"position": list(position), "done": done, "add": add, "remove": remove, "keep": keep}
+        events = {
+            "position": list(position),
+            "done": done,
+            "add": add,
+            "remove": remove,
+            "keep": keep,
+        }
         new, new_plan = replan(instance, plan, events, cache=cache, time_limit=0.5, seed=round_)
 
         assert not set(done) & set(done_ids), "a task done twice"

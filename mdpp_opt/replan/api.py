@@ -209,7 +209,9 @@ def _distances(
     return matrix
 
 
-def _check_cut_off(instance: Instance, distances: np.ndarray, start: int, labels: tuple[str, ...]) -> None:
+def _check_cut_off(
+    instance: Instance, distances: np.ndarray, start: int, labels: tuple[str, ...]
+) -> None:
     """A start that reaches neither any task nor its end is cut off: say so of the position."""
     starts, ends = instance.route_nodes()
     end = ends[starts.index(start)]
@@ -270,7 +272,9 @@ def _warm_routes(problem: Problem, applied: Replanned) -> list[Route]:
     return [tuple(route) for route in routes]
 
 
-def _single_search(problem: Problem, start: Route, solver: str, stop: Stop, seed: int) -> OrderResult:
+def _single_search(
+    problem: Problem, start: Route, solver: str, stop: Stop, seed: int
+) -> OrderResult:
     from dataclasses import replace
 
     from mdpp_opt.ordering.registry import get_solver

@@ -191,9 +191,7 @@ def _check_outputs(args: argparse.Namespace) -> None:
     for i, (path, formats, what) in enumerate(named):
         suffix = Path(path).suffix.lower()
         if suffix not in formats:
-            raise ReplanUsageError(
-                f"{what} {path!r} must end in {' or '.join(formats)}"
-            )
+            raise ReplanUsageError(f"{what} {path!r} must end in {' or '.join(formats)}")
         folder = Path(path).parent
         if not folder.is_dir():
             raise ReplanUsageError(f"{what} {path!r}: folder {str(folder)!r} does not exist")

@@ -25,6 +25,7 @@ file is data, never code).
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import logging
@@ -152,10 +153,8 @@ class DiskCache:
         except (ValueError, KeyError, TypeError, json.JSONDecodeError) as exc:
             logger.info("cache file %s is unusable (%s); building it again", file, exc)
             return None
-        try:
+        with contextlib.suppress(OSError):
             os.utime(file)  # recently used: the last to be evicted
-        except OSError:
-            pass
         return value
 
     def _decode(self, key: str, data: bytes) -> Storable:
@@ -214,10 +213,8 @@ class DiskCache:
             os.replace(temporary, target)  # atomic: readers see the old file or this one
         except OSError as exc:
             logger.info("cannot write cache file %s (%s)", target, exc)
-            try:
+            with contextlib.suppress(OSError):
                 os.unlink(temporary)
-            except OSError:
-                pass
             return
         self._evict()
 

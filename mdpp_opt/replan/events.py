@@ -182,7 +182,9 @@ def _tasks(raw: Any) -> tuple[Task, ...]:
             label = item.get("id")
             if label is not None and (isinstance(label, bool) or not isinstance(label, str | int)):
                 raise InstanceError(f"{element} id must be a string", element)
-            tasks.append(Task(parse_point(item["xy"], element), None if label is None else str(label)))
+            tasks.append(
+                Task(parse_point(item["xy"], element), None if label is None else str(label))
+            )
         else:
             tasks.append(Task(parse_point(item, element)))
     return tuple(tasks)

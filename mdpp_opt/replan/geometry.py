@@ -74,7 +74,11 @@ def geometry_key(instance: Instance) -> str:
     grid = instance.grid
     if grid is not None:
         state = np.ascontiguousarray(grid.state)
-        placement = [grid.to_lattice(0.0, 0.0), grid.to_lattice(1.0, 0.0), grid.to_lattice(0.0, 1.0)]
+        placement = [
+            grid.to_lattice(0.0, 0.0),
+            grid.to_lattice(1.0, 0.0),
+            grid.to_lattice(0.0, 1.0),
+        ]
         parts += [
             state.tobytes(),
             repr(state.shape),
@@ -82,7 +86,11 @@ def geometry_key(instance: Instance) -> str:
         ]
     parts += [
         repr([[(float(x).hex(), float(y).hex()) for x, y in ring] for ring in instance.obstacles]),
-        repr(None if instance.boundary is None else [(float(x).hex(), float(y).hex()) for x, y in instance.boundary]),
+        repr(
+            None
+            if instance.boundary is None
+            else [(float(x).hex(), float(y).hex()) for x, y in instance.boundary]
+        ),
         float(instance.robot_radius).hex(),
         repr(instance.unknown_free),
     ]
@@ -347,14 +355,18 @@ def sight(tables: CornerTables, points: np.ndarray) -> tuple[np.ndarray, np.ndar
     n = len(tables.corner_dist)
     if k == 0 or n == 0:
         return np.zeros(k + 1, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(0)
-    graph = build_visibility_graph(tables.free, points, between_terminals=False, among_corners=False)
+    graph = build_visibility_graph(
+        tables.free, points, between_terminals=False, among_corners=False
+    )
     corner, owner, length = graph.rows, graph.cols - n, graph.lengths
     order = np.argsort(owner, kind="stable")
     start = np.searchsorted(owner[order], np.arange(k + 1)).astype(np.int64)
     return start, corner[order].astype(np.int64), length[order]
 
 
-def _reach(tables: CornerTables, start: np.ndarray, corner: np.ndarray, length: np.ndarray) -> np.ndarray:
+def _reach(
+    tables: CornerTables, start: np.ndarray, corner: np.ndarray, length: np.ndarray
+) -> np.ndarray:
     """``(k, n)`` each terminal's shortest distance to every corner (through what it sees)."""
     k = len(start) - 1
     n = len(tables.corner_dist)
@@ -366,7 +378,9 @@ def _reach(tables: CornerTables, start: np.ndarray, corner: np.ndarray, length: 
     return reach
 
 
-def _via_corners(reach: np.ndarray, start: np.ndarray, corner: np.ndarray, length: np.ndarray) -> np.ndarray:
+def _via_corners(
+    reach: np.ndarray, start: np.ndarray, corner: np.ndarray, length: np.ndarray
+) -> np.ndarray:
     """``(a, k)``: from each row of ``reach`` to each terminal through the corners it sees."""
     a, k = len(reach), len(start) - 1
     if len(corner) == 0 or a == 0:

@@ -82,9 +82,7 @@ def apply_events(instance: Instance, plan: Plan | FleetPlan, events: Events) -> 
                 f"events: {refer.name(index)} is both done and removed", refer.name(index)
             )
         if index in removed:
-            raise InstanceError(
-                f"events: {refer.name(index)} is removed twice", refer.name(index)
-            )
+            raise InstanceError(f"events: {refer.name(index)} is removed twice", refer.name(index))
         removed.add(index)
     gone = done.keys() | removed
     left = [i for i in range(len(instance.tasks)) if i not in gone]
@@ -101,9 +99,7 @@ def apply_events(instance: Instance, plan: Plan | FleetPlan, events: Events) -> 
         taken.add(label)
         tasks.append(Task(task.xy, label))
     new_index = {old: new for new, old in enumerate(left)}
-    orders = tuple(
-        tuple(new_index[i] for i in order if i in new_index) for order in old_orders
-    )
+    orders = tuple(tuple(new_index[i] for i in order if i in new_index) for order in old_orders)
     keeps = []
     for robot, robot_events, order in zip(
         names, _robot_events(instance, events), orders, strict=True

@@ -14,6 +14,7 @@ knowing of it.
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -23,7 +24,9 @@ from mdpp_opt.ordering.problem import Problem
 from mdpp_opt.ordering.result import OrderResult, Route
 
 
-def insert_cheapest(cost: np.ndarray, routes: list[list[int]], tasks: Sequence[int], fixed: Sequence[int]) -> None:
+def insert_cheapest(
+    cost: np.ndarray, routes: list[list[int]], tasks: Sequence[int], fixed: Sequence[int]
+) -> None:
     """Insert each of ``tasks`` (in turn) where it adds least to its route, in place.
 
     ``routes`` are node sequences start .. end; position ``p`` of route ``r`` may take a new
@@ -92,12 +95,14 @@ def reduce_kept(problem: Problem, kept: Sequence[Sequence[int]]) -> Reduced | No
     for r, tasks in enumerate(kept):
         if tasks:
             path = [problem.starts[r], *tasks]
-            offsets[r] = float(sum(cost[a, b] for a, b in zip(path[:-1], path[1:], strict=True)))
+            offsets[r] = float(sum(cost[a, b] for a, b in itertools.pairwise(path)))
             starts[r] = int(tasks[-1])
             prefixes.append(tuple(path[:-1]))
         else:
             prefixes.append(())
-    dropped = {int(v) for r, tasks in enumerate(kept) for v in (problem.starts[r], *tasks[:-1]) if tasks}
+    dropped = {
+        int(v) for r, tasks in enumerate(kept) for v in (problem.starts[r], *tasks[:-1]) if tasks
+    }
     # A closed route whose start is dropped ends there still: keep its end node.
     keep_nodes = {int(e) for e in problem.ends}
     nodes = np.array(
