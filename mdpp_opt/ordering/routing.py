@@ -165,9 +165,7 @@ def routing(
         if incumbent is not None:
             incumbent.offer(OrderResult.single(route, length))
 
-    sequence = first_route(
-        problem, or_tools, regions=regions, incumbent=incumbent, initial=initial
-    )
+    sequence = first_route(problem, or_tools, regions=regions, incumbent=incumbent, initial=initial)
     if regions and not stop.requested:
         sequence = _improve_by_regions(problem, sequence, or_tools, seed, offer)
     if polishing and not stop.requested:
