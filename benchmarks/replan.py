@@ -11,11 +11,11 @@ Parts:
     ``mdpp generate --map ... --tasks 150 --seed 1``). The old plan: ``mdpp solve --time-limit
     10``. The events: the robot mid-way along the leg after its 20th task (those 20 done), 15
     tasks added (``mdpp generate --map ... --tasks 15 --seed 2``), 5 of the tasks left removed.
-    Measured, as subprocesses, wall time: ``mdpp replan`` with a cold cache (a fresh
-    ``XDG_CACHE_HOME``), and with the cache warmed by an earlier re-plan of other events on the
-    same map (the corner tables and the old instance's terminal rows cached; this re-plan's new
-    rows are not); a cold ``mdpp solve`` of the new instance with its defaults, and with
-    ``--time-limit 30`` (the route's reference length). And the library call
+    Measured, as subprocesses, wall and CPU time: ``mdpp replan`` with a cold cache (a fresh
+    ``XDG_CACHE_HOME``), and with the cache warm (the corner tables and the old instance's
+    terminal rows cached, as the previous re-plan of a chain leaves them; this re-plan's new
+    rows deleted, so they are computed); a cold ``mdpp solve`` of the new instance with its
+    defaults, and with ``--time-limit 30`` (the route's reference length). And the library call
     ``mdpp_opt.replan`` with a warm in-process cache.
 ``long``
     ``instances/tasks-1000.json``: old plan ``mdpp solve --time-limit 10``; 50 tasks done (the
@@ -32,6 +32,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import shutil
 import subprocess
 import sys
@@ -44,8 +45,13 @@ ROOT = Path(__file__).resolve().parent.parent
 MAP = ROOT / "instances" / "maps" / "freiburg_intel" / "intel.yaml"
 
 
+CPU: list[float] = [0.0]
+"""The processor seconds (user + system) of the last :func:`mdpp` run."""
+
+
 def mdpp(*args: str, env: dict[str, str] | None = None) -> float:
-    """Run ``mdpp`` as a new process; its wall time."""
+    """Run ``mdpp`` as a new process; its wall time (its CPU time goes to :data:`CPU`)."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     started = time.perf_counter()
     subprocess.run(
         [sys.executable, "-m", "mdpp_opt", *args],
@@ -53,7 +59,36 @@ def mdpp(*args: str, env: dict[str, str] | None = None) -> float:
         env={**os.environ, **(env or {})},
         stdout=subprocess.DEVNULL,
     )
-    return time.perf_counter() - started
+    wall = time.perf_counter() - started
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    CPU[0] = after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime
+    return wall
+
+
+def drop_newest_terminal_table(cache: Path) -> None:
+    """Remove the terminal table written last: the new instance's rows of F, which the
+    measured re-plan must compute (the corner tables and the old instance's rows stay)."""
+    tables = []
+    for file in cache.rglob("*.bin"):
+        data = file.read_bytes()[:4096]
+        size = int.from_bytes(data[11:19], "little")
+        header = json.loads(data[19 : 19 + size]) if 19 + size <= len(data) else {}
+        if header.get("kind") == "terminal-table":
+            tables.append((file.stat().st_mtime_ns, file))
+    max(tables)[1].unlink()
+
+
+def warm_runs(
+    args: list[str], events_file: Path, out: list[str], env: dict[str, str], count: int
+) -> tuple[float, float]:
+    """``count`` re-plans with the cache warm but for the new rows; medians of wall and CPU."""
+    walls, cpus = [], []
+    cache = Path(env["XDG_CACHE_HOME"])
+    for _ in range(count):
+        drop_newest_terminal_table(cache)
+        walls.append(mdpp("replan", *args, str(events_file), *out, "-q", env=env))
+        cpus.append(CPU[0])
+    return float(np.median(walls)), float(np.median(cpus))
 
 
 def length(plan: Path) -> float:
@@ -86,115 +121,45 @@ def events(plan: dict, done: int, added: list, removed: int, seed: int) -> dict:
 
 def part_map(work: Path, rows: list[str]) -> None:
     inst, extra = work / "map150.json", work / "map15.json"
-    mdpp(
-        "generate",
-        "--map",
-        str(MAP),
-        "--tasks",
-        "150",
-        "--seed",
-        "1",
-        "--robot-radius",
-        "0.2",
-        "-o",
-        str(inst),
-    )
-    mdpp(
-        "generate",
-        "--map",
-        str(MAP),
-        "--tasks",
-        "15",
-        "--seed",
-        "2",
-        "--robot-radius",
-        "0.2",
-        "-o",
-        str(extra),
-    )
+    for file, tasks, seed in ((inst, "150", "1"), (extra, "15", "2")):
+        mdpp("generate", "--map", str(MAP), "--tasks", tasks, "--seed", seed,
+             "--robot-radius", "0.2", "-o", str(file))  # fmt: skip
     old = work / "map150.plan.json"
     mdpp("solve", str(inst), "-o", str(old), "--time-limit", "10", "-q")
     plan = json.loads(old.read_text())
     added = json.loads(extra.read_text())["tasks"]
-    ev = events(plan, 20, added, 5, seed=4)
-    (work / "map.events.json").write_text(json.dumps(ev))
-    other = events(plan, 10, added[:3], 0, seed=5)
-    (work / "map.other.json").write_text(json.dumps(other))
+    events_file = work / "map.events.json"
+    events_file.write_text(json.dumps(events(plan, 20, added, 5, seed=4)))
     cache = work / "cache-map"
     shutil.rmtree(cache, ignore_errors=True)
     env = {"XDG_CACHE_HOME": str(cache)}
     new_plan, new_inst = work / "map.new.plan.json", work / "map.new.json"
-    args = [str(inst), str(old)]
-    cold_cache = mdpp(
-        "replan",
-        *args,
-        str(work / "map.events.json"),
-        "-o",
-        str(new_plan),
-        "--instance-out",
-        str(new_inst),
-        "-q",
-        env=env,
-    )
-    shutil.rmtree(cache, ignore_errors=True)
-    mdpp("replan", *args, str(work / "map.other.json"), "-o", str(work / "x.json"), "-q", env=env)
-    warm = [
-        mdpp(
-            "replan",
-            *args,
-            str(work / "map.events.json"),
-            "-o",
-            str(new_plan),
-            "--instance-out",
-            str(new_inst),
-            "-q",
-            env=env,
-        )
-        for _ in range(1)
-    ]
-    # The new instance's own rows are cached now; the next re-plans compute them again.
-    warm_runs = []
-    for _ in range(3):
-        for file in cache.rglob("*.bin"):
-            if file.stat().st_size < 5_000_000:
-                file.unlink()  # the terminal tables only; the corner tables stay
-        mdpp(
-            "replan", *args, str(work / "map.other.json"), "-o", str(work / "x.json"), "-q", env=env
-        )
-        warm_runs.append(
-            mdpp(
-                "replan",
-                *args,
-                str(work / "map.events.json"),
-                "-o",
-                str(new_plan),
-                "--instance-out",
-                str(new_inst),
-                "-q",
-                env=env,
-            )
-        )
-    warm_s = float(np.median(warm_runs + warm))
+    args, out = [str(inst), str(old)], ["-o", str(new_plan), "--instance-out", str(new_inst)]
+    cold_cache = mdpp("replan", *args, str(events_file), *out, "-q", env=env)
+    cold_cache_cpu = CPU[0]
+    warm_s, warm_cpu = warm_runs(args, events_file, out, env, 5)
     replan_len = length(new_plan)
     cold_plan, ref_plan = work / "map.cold.plan.json", work / "map.ref.plan.json"
     cold = mdpp("solve", str(new_inst), "-o", str(cold_plan), "-q")
+    cold_cpu = CPU[0]
     mdpp("solve", str(new_inst), "-o", str(ref_plan), "--time-limit", "30", "-q")
-    library = library_call(inst, old, work / "map.events.json", work / "map.other.json")
+    library = library_call(inst, old, events_file)
     rows += [
         f"map 150 tasks ({MAP.name}, 753,024 cells): 20 done, 15 added, 5 removed, robot mid-leg",
-        f"  mdpp replan, cold cache        {cold_cache:7.2f} s",
-        f"  mdpp replan, warm cache        {warm_s:7.2f} s"
-        f"   (median of {len(warm_runs) + len(warm)}; target <= 1.5 s)",
-        f"  cold mdpp solve, defaults      {cold:7.2f} s   replan / cold = {warm_s / cold:.3f}"
-        " (target <= 0.35)",
+        f"  mdpp replan, cold cache        {cold_cache:7.2f} s wall {cold_cache_cpu:6.2f} s CPU",
+        f"  mdpp replan, warm cache        {warm_s:7.2f} s wall {warm_cpu:6.2f} s CPU"
+        "  (median of 5; target <= 1.5 s)",
+        f"  cold mdpp solve, defaults      {cold:7.2f} s wall {cold_cpu:6.2f} s CPU",
+        f"  replan / cold solve            {warm_s / cold:7.3f} wall"
+        f"  {warm_cpu / cold_cpu:6.3f} CPU  (target <= 0.35)",
         f"  route: replan {replan_len:.3f}, cold solve {length(cold_plan):.3f}, cold 30 s"
         f" {length(ref_plan):.3f}: replan / 30 s = {replan_len / length(ref_plan):.4f}"
         " (target <= 1.01)",
-        f"  library call, warm cache       {library:7.3f} s   (median of 5; target <= 0.3 s)",
+        f"  library call, warm cache       {library:7.3f} s wall  (median of 5; target <= 0.3 s)",
     ]
 
 
-def library_call(inst: Path, old: Path, events_file: Path, other_file: Path) -> float:
+def library_call(inst: Path, old: Path, events_file: Path) -> float:
     sys.path.insert(0, str(ROOT))
     from mdpp_opt import load_instance, replan
     from mdpp_opt.readers.plan_json import load_plan
@@ -204,19 +169,18 @@ def library_call(inst: Path, old: Path, events_file: Path, other_file: Path) -> 
     instance = load_instance(inst, check=False)
     plan = load_plan(old, instance)
     cache = MemoryCache()
-    ev, other = load_events(events_file), load_events(other_file)
-    replan(instance, plan, other, cache=cache)  # warms the cache and the compiled polish
+    ev = load_events(events_file)
+    replan(instance, plan, ev, cache=cache)  # warms the cache and the compiled polish
     times = []
     for seed in range(5):
+        newest = list(cache._values)[-1]  # the new rows: computed again
+        del cache._values[newest]
         # A fresh instance object each time: nothing of F is remembered but the cache's.
         instance = load_instance(inst, check=False)
         plan = load_plan(old, instance)
         started = time.perf_counter()
         replan(instance, plan, ev, cache=cache, seed=seed)
         times.append(time.perf_counter() - started)
-        cache_keys = [k for k in cache._values]
-        for key in cache_keys[2:]:
-            del cache._values[key]
     return float(np.median(times))
 
 
@@ -245,59 +209,25 @@ def part_long(work: Path, rows: list[str]) -> None:
     old = work / "t1000.plan.json"
     mdpp("solve", str(inst), "-o", str(old), "--time-limit", "10", "-q")
     plan = json.loads(old.read_text())
-    ev = events(plan, 50, free_points(inst, 50, 3), 0, seed=6)
-    (work / "t1000.events.json").write_text(json.dumps(ev))
-    other = events(plan, 30, free_points(inst, 3, 7), 0, seed=8)
-    (work / "t1000.other.json").write_text(json.dumps(other))
+    events_file = work / "t1000.events.json"
+    events_file.write_text(json.dumps(events(plan, 50, free_points(inst, 50, 3), 0, seed=6)))
     cache = work / "cache-long"
     shutil.rmtree(cache, ignore_errors=True)
     env = {"XDG_CACHE_HOME": str(cache)}
     new_plan, new_inst = work / "t1000.new.plan.json", work / "t1000.new.json"
-    args = [str(inst), str(old)]
-    cold_cache = mdpp(
-        "replan",
-        *args,
-        str(work / "t1000.events.json"),
-        "-o",
-        str(new_plan),
-        "--instance-out",
-        str(new_inst),
-        "-q",
-        env=env,
-    )
-    runs = []
-    for _ in range(3):
-        shutil.rmtree(cache, ignore_errors=True)
-        mdpp(
-            "replan",
-            *args,
-            str(work / "t1000.other.json"),
-            "-o",
-            str(work / "x.json"),
-            "-q",
-            env=env,
-        )
-        runs.append(
-            mdpp(
-                "replan",
-                *args,
-                str(work / "t1000.events.json"),
-                "-o",
-                str(new_plan),
-                "--instance-out",
-                str(new_inst),
-                "-q",
-                env=env,
-            )
-        )
-    warm_s = float(np.median(runs))
+    args, out = [str(inst), str(old)], ["-o", str(new_plan), "--instance-out", str(new_inst)]
+    cold_cache = mdpp("replan", *args, str(events_file), *out, "-q", env=env)
+    cold_cache_cpu = CPU[0]
+    warm_s, warm_cpu = warm_runs(args, events_file, out, env, 3)
     ref_plan = work / "t1000.ref.plan.json"
     cold = mdpp("solve", str(new_inst), "-o", str(ref_plan), "--time-limit", "20", "-q")
+    cold_cpu = CPU[0]
     rows += [
-        "tasks-1000: 50 done, 50 added, robot at the 50th task's leg",
-        f"  mdpp replan, cold cache        {cold_cache:7.2f} s",
-        f"  mdpp replan, warm cache        {warm_s:7.2f} s   (median of 3; target <= 3 s)",
-        f"  cold mdpp solve --time-limit 20 {cold:6.2f} s   replan / cold = {warm_s / cold:.3f}",
+        "tasks-1000: 50 done, 50 added, robot mid-leg after the 50th",
+        f"  mdpp replan, cold cache        {cold_cache:7.2f} s wall {cold_cache_cpu:6.2f} s CPU",
+        f"  mdpp replan, warm cache        {warm_s:7.2f} s wall {warm_cpu:6.2f} s CPU"
+        "  (median of 3; target <= 3 s)",
+        f"  cold mdpp solve --time-limit 20 {cold:6.2f} s wall {cold_cpu:6.2f} s CPU",
         f"  route: replan {length(new_plan):.3f}, cold 20 s {length(ref_plan):.3f}:"
         f" replan / 20 s = {length(new_plan) / length(ref_plan):.4f} (target <= 1.02)",
     ]

@@ -72,3 +72,34 @@ def test_the_key_follows_the_map_the_radius_and_the_obstacles():
     state[10, 10] = 1 - state[10, 10] if state[10, 10] < 2 else 0
     changed = replace(grid, state=state)
     assert geometry_key(replace(instance, grid=changed)) != key
+
+
+def test_the_open_plane_and_fleets_replan_the_ordinary_way_and_the_cached_way():
+    from mdpp_opt import replan, solve
+    from mdpp_opt.instance import Instance, Task
+    from mdpp_opt.replan import MemoryCache
+
+    # No boundary, no map: the workspace is a box around the terminals, nothing is cached.
+    open_plane = Instance(
+        "open",
+        (0.0, 0.0),
+        (10.0, 0.0),
+        tuple(Task((float(x), float(y))) for x, y in [(2, 3), (5, -3), (8, 3), (5, 4)]),
+        obstacles=(((4, -1), (6, -1), (6, 1), (4, 1)),),
+    )
+    plan = solve(open_plane)
+    cache = MemoryCache()
+    new, new_plan = replan(open_plane, plan, {"position": [3.0, 0.0], "done": [0]}, cache=cache)
+    assert len(cache) == 0
+    assert new_plan.path[0] == (3.0, 0.0) and sorted(new_plan.order) == [0, 1, 2]
+    # The same over a cached fleet instance: the kept task first, every task once.
+    fleet = load_instance(ROOT / "instances" / "warehouse-fleet.json")
+    plan = solve(fleet, time_limit=1)
+    first = plan.routes[0]
+    events = {"robots": {first.robot: {"done": [first.order[0]], "keep": 1}}}
+    new, new_plan = replan(fleet, plan, events, cache=cache, time_limit=0.5)
+    assert len(cache) > 0
+    ids = [task.id for task in new.tasks]
+    old_ids = [task.id or str(i) for i, task in enumerate(fleet.tasks)]
+    assert ids[new_plan.routes[0].order[0]] == old_ids[first.order[1]]
+    assert sorted(i for route in new_plan.routes for i in route.order) == list(range(len(ids)))

@@ -152,19 +152,26 @@ def replan(
 
 
 def _prepare(solver: str, tasks: int, fleet: bool) -> threading.Thread:
-    """Import the search and load the compiled polish in the background, while F is built."""
+    """Import the search and load the compiled polish in the background, while F is built.
+
+    ``auto`` above :data:`EXACT_MAX_TASKS` tasks polishes the old order and needs neither
+    OR-Tools routing nor its first-route model: only the polish and the bound are loaded.
+    """
 
     def work() -> None:
         from mdpp_opt.ordering import polish_kernel
-        from mdpp_opt.ordering.registry import prepared_solver
 
-        prepared_solver(solver, tasks + 2, fleet=fleet)
-        if tasks + 2 >= POLISH_MIN_NODES:
+        if solver == "auto" and not fleet and tasks + 2 >= POLISH_MIN_NODES:
             import mdpp_opt.ordering.lower_bound
             import mdpp_opt.ordering.portfolio  # noqa: F401
+        else:
+            from mdpp_opt.ordering.registry import prepared_solver
 
-            polish_kernel.warm_up()
-            polish_kernel.ready()
+            prepared_solver(solver, tasks + 2, fleet=fleet)
+            if tasks + 2 < POLISH_MIN_NODES:
+                return
+        polish_kernel.warm_up()
+        polish_kernel.ready()
 
     thread = threading.Thread(target=work, name="mdpp-replan-prepare", daemon=True)
     thread.start()
