@@ -31,9 +31,7 @@ def test_kept_tasks_stay_first_and_the_rest_is_optimal():
     assert route[:3] == (0, 5, 2)
     assert result.length == pytest.approx(problem.length(route), rel=1e-12)
     free = [v for v in range(1, 8) if v not in kept]
-    best = min(
-        problem.length((0, *kept, *order, 8)) for order in itertools.permutations(free)
-    )
+    best = min(problem.length((0, *kept, *order, 8)) for order in itertools.permutations(free))
     assert result.length == pytest.approx(best, rel=1e-12)
     # The optimum without the rule is shorter here, so the rule did bind.
     assert held_karp(problem).length < best - 1e-9
@@ -93,3 +91,12 @@ def test_hinted_cp_sat_and_auto_accept_the_initial_route():
     for solver in (auto, hinted_cp_sat):
         result = solver(problem, Stop.within(5.0), initial=best.sequence)
         assert result.length == pytest.approx(best.length, rel=1e-9)
+
+
+def test_the_single_run_rule_matches_the_portfolio():
+    from mdpp_opt.ordering.portfolio import POLISH_LANES, RUN_SECONDS_PER_NODE, merge_runs
+    from mdpp_opt.replan.api import SINGLE_RUN_SECONDS_PER_NODE, _single_run
+
+    assert POLISH_LANES * RUN_SECONDS_PER_NODE == SINGLE_RUN_SECONDS_PER_NODE
+    for k, seconds in [(152, 0.1), (1002, 0.4), (152, 0.7), (1002, 5.0)]:
+        assert _single_run(seconds, k) == (merge_runs(k, seconds, False, POLISH_LANES) == 1)

@@ -37,6 +37,11 @@ EXACT_MAX_TASKS = 17
 BOUND_SHARE = 0.25
 """Part of a re-plan's search time its lower bound may take."""
 
+SINGLE_RUN_SECONDS_PER_NODE = 0.004
+"""Below this many seconds per node the polish portfolio would run one polish anyway (two lanes
+of :data:`~mdpp_opt.ordering.portfolio.RUN_SECONDS_PER_NODE` each): the re-plan then calls the
+polish itself and never imports the portfolio's CP-SAT merge (half a second of start-up)."""
+
 
 def default_time_limit(tasks: int) -> float:
     """Seconds a re-plan searches by default: ``0.05 + t / 2000`` (0.125 s at 150 tasks,
@@ -119,7 +124,8 @@ def replan(
             f"replan takes up to {DENSE_MAX_TASKS:,} tasks (the dense F); {len(new.tasks):,}"
             " are left: use mdpp solve on the new instance"
         )
-    warming = _prepare(solver, len(new.tasks), new.fleet)
+    limit = time_limit if time_limit is not None else default_time_limit(len(new.tasks))
+    warming = _prepare(solver, len(new.tasks), new.fleet, _single_run(limit, len(new.tasks) + 2))
     timings: dict[str, float] = {}
     stage(logger, "re-planning %d tasks (%d added)...", len(new.tasks), len(events.add))
     matrix = _distances(instance, applied, cache if cache is not None else default_cache(), timings)
@@ -134,7 +140,6 @@ def replan(
         problem = Problem.single(cost, 0, matrix.size - 1)
     warming.join()
     searching = time.perf_counter()
-    limit = time_limit if time_limit is not None else default_time_limit(len(new.tasks))
     result = _order(problem, applied, solver, Stop.within(limit) | (stop or Stop()), seed)
     timings["ordering"] = time.perf_counter() - searching
     if new.fleet:
@@ -151,11 +156,17 @@ def replan(
     return new, replace(new_plan, timings=timings)
 
 
-def _prepare(solver: str, tasks: int, fleet: bool) -> threading.Thread:
+def _single_run(seconds: float, k: int) -> bool:
+    """Whether a polish of ``seconds`` on ``k`` nodes is one run (no merge of several)."""
+    return seconds < SINGLE_RUN_SECONDS_PER_NODE * k
+
+
+def _prepare(solver: str, tasks: int, fleet: bool, single: bool) -> threading.Thread:
     """Import the search and load the compiled polish in the background, while F is built.
 
     ``auto`` above :data:`EXACT_MAX_TASKS` tasks polishes the old order and needs neither
-    OR-Tools routing nor its first-route model: only the polish and the bound are loaded.
+    OR-Tools routing nor its first-route model: only the polish and the bound are loaded (and
+    the portfolio, unless the polish is a ``single`` run).
     """
 
     def work() -> None:
@@ -163,7 +174,10 @@ def _prepare(solver: str, tasks: int, fleet: bool) -> threading.Thread:
 
         if solver == "auto" and not fleet and tasks + 2 >= POLISH_MIN_NODES:
             import mdpp_opt.ordering.lower_bound
-            import mdpp_opt.ordering.portfolio  # noqa: F401
+            import mdpp_opt.ordering.polish
+
+            if not single:
+                import mdpp_opt.ordering.portfolio  # noqa: F401
         else:
             from mdpp_opt.ordering.registry import prepared_solver
 
@@ -297,11 +311,19 @@ def _single_search(
 def _warm_polish(problem: Problem, start: Route, stop: Stop, seed: int) -> OrderResult:
     """The polish portfolio from ``start``, then the Held-Karp bound in what is left."""
     from mdpp_opt.ordering.lower_bound import lower_bound
-    from mdpp_opt.ordering.portfolio import polish_portfolio
 
     bound_at = stop.deadline - BOUND_SHARE * stop.remaining() if stop.timed else None
     search = stop.until(bound_at) if bound_at is not None else stop
-    route = polish_portfolio(problem, start, search, seed=seed)
+    if search.timed and _single_run(search.remaining(), problem.size):
+        from mdpp_opt.ordering import polish_kernel
+        from mdpp_opt.ordering.polish import polish
+
+        ready = polish_kernel.ready(search.remaining())
+        route = polish(problem, start, search, seed=seed) if ready else start
+    else:
+        from mdpp_opt.ordering.portfolio import polish_portfolio
+
+        route = polish_portfolio(problem, start, search, seed=seed)
     length = problem.length(route)
     bound = None
     if not stop.requested:
