@@ -63,7 +63,10 @@ def code_fingerprint() -> str:
 
 def cacheable(instance: Instance) -> bool:
     """Whether the free space of ``instance`` is independent of its terminals: a map or a
-    boundary encloses it. (On the open plane the workspace is a box around the terminals.)"""
+    boundary encloses it. (On the open plane the workspace is a box around the terminals; on a
+    route graph the lengths are the graph's.)"""
+    if getattr(instance, "graph", None) is not None:
+        return False  # a route graph's own lengths, not free space
     return instance.grid is not None or instance.boundary is not None
 
 
@@ -290,6 +293,8 @@ def map_free_space(
     )
     extent = fs.map_extent(bare)
     tolerance = fs.RELATIVE_TOLERANCE * extent
+    if instance.grid is not None:
+        fs._check_cell_resolved(instance.grid, tolerance)
     radius = instance.robot_radius
     obstacles = [shapely.Polygon(ring) for ring in instance.obstacles]
     pieces = [fs._inflate(poly, radius) for poly in obstacles] if radius > 0 else obstacles
@@ -299,11 +304,7 @@ def map_free_space(
     grid = instance.grid
     if grid is not None:
         extracted = grid_free_space(grid, radius, instance.unknown_free, anchors, labels)
-        origin = np.array(grid.to_lattice(0.0, 0.0), dtype=float)
-        along_x = np.array(grid.to_lattice(1.0, 0.0), dtype=float) - origin
-        along_y = np.array(grid.to_lattice(0.0, 1.0), dtype=float) - origin
-        transform = np.column_stack([along_x, along_y, origin + 1.0])
-        raster = Raster(extracted.blocked, transform, grid.resolution)
+        raster = Raster(extracted.blocked, fs.raster_transform(grid), grid.resolution)
         grid_region = extracted.region
     if instance.boundary is not None:
         workspace = shapely.Polygon(instance.boundary)

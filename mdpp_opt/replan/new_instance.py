@@ -86,7 +86,8 @@ def apply_events(instance: Instance, plan: Plan | FleetPlan, events: Events) -> 
         removed.add(index)
     gone = done.keys() | removed
     left = [i for i in range(len(instance.tasks)) if i not in gone]
-    tasks = [Task(instance.tasks[i].xy, _task_id(instance, i)) for i in left]
+    # replace: whatever else a task carries (a Nav2 waypoint's orientation) stays too.
+    tasks = [replace(instance.tasks[i], id=_task_id(instance, i)) for i in left]
     taken = {task.id for task in tasks}
     for j, task in enumerate(events.add):
         label = task.id
@@ -97,7 +98,7 @@ def apply_events(instance: Instance, plan: Plan | FleetPlan, events: Events) -> 
                 f"events: add {j} has id {label!r}, which a task left has already", f"add {j}"
             )
         taken.add(label)
-        tasks.append(Task(task.xy, label))
+        tasks.append(replace(task, id=label))
     new_index = {old: new for new, old in enumerate(left)}
     orders = tuple(tuple(new_index[i] for i in order if i in new_index) for order in old_orders)
     keeps = []
