@@ -215,6 +215,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_plot_command(commands)
     _add_generate_command(commands)
     _add_batch_command(commands)
+    from mdpp_opt.service.command import add_parser as add_serve_command  # nothing heavy
+    add_serve_command(commands)
     return parser
 
 
