@@ -118,6 +118,12 @@ class Service:
         self.pool = Pool(self.store, settings.workers, self.payload, self.wall_limit)
 
     def open(self) -> None:
+        # The instance checks' modules (numpy, shapely, the readers) load now, not during the
+        # first submits.
+        import mdpp_opt.geometry.freespace
+        import mdpp_opt.readers.json_instance
+        import mdpp_opt.solve  # noqa: F401
+
         queued = self.store.recover()
         for job in self.store.list("interrupted"):
             self.adopt_saved_plan(job)
