@@ -18,6 +18,8 @@ ROOT = Path(__file__).resolve().parents[1]
 PAPER = str(ROOT / "instances" / "paper.json")
 
 HEAVY = {"ortools", "numba", "matplotlib", "pandas"}
+SERVICE = {"fastapi", "starlette", "uvicorn", "pydantic", "httpx"}
+"""What only ``mdpp serve`` may load."""
 
 PROBE = """
 import json, sys
@@ -61,6 +63,11 @@ COMMANDS = {
 def test_commands_that_never_order_load_no_solver_and_draw_only_in_plot(tmp_path, command):
     loaded = loaded_by(COMMANDS[command], HEAVY, tmp_path)
     assert loaded == (["matplotlib"] if command == "plot" else [])
+
+
+def test_only_serve_loads_the_service_libraries(tmp_path):
+    assert loaded_by(COMMANDS["validate"], SERVICE, tmp_path) == []
+    assert loaded_by(["serve", "--help"], SERVICE | {"numpy", "shapely"}, tmp_path) == []
 
 
 def test_help_and_the_package_load_neither_numpy_nor_shapely(tmp_path):
