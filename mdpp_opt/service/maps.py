@@ -107,6 +107,7 @@ def save_map(
             "origin": list(grid.origin),
             "width": int(width),
             "height": int(height),
+            "known": _known_extent(grid),
         }
         (staging / META).write_text(json.dumps(info))
         try:
@@ -129,6 +130,26 @@ def map_info(maps: Path, map_id: str) -> dict[str, Any] | None:
     with contextlib.suppress(OSError, ValueError):
         return json.loads((folder / META).read_text())
     return None
+
+
+def _known_extent(grid: Any) -> list[float] | None:
+    """``[x0, y0, x1, y1]`` around the cells that are not unknown (what a view should show of
+    a map that is mostly unexplored), or ``None`` when every cell is unknown."""
+    import numpy as np
+
+    from mdpp_opt.occupancy import UNKNOWN
+
+    rows, cols = np.nonzero(grid.state != UNKNOWN)
+    if rows.size == 0:
+        return None
+    height = grid.state.shape[0]
+    ox, oy, res = grid.origin[0], grid.origin[1], grid.resolution
+    return [
+        ox + int(cols.min()) * res,
+        oy + (height - int(rows.max()) - 1) * res,
+        ox + (int(cols.max()) + 1) * res,
+        oy + (height - int(rows.min())) * res,
+    ]
 
 
 def _write_display(grid: Any, path: Path) -> None:

@@ -46,6 +46,9 @@ class MapInfo(BaseModel):
     origin: list[float] = Field(description="[x, y, yaw] of the lower-left cell's corner")
     width: int = Field(description="cells")
     height: int = Field(description="cells")
+    known: list[float] | None = Field(
+        None, description="[x0, y0, x1, y1] around the cells that are not unknown"
+    )
 
 
 class PlanRequest(_Strict):

@@ -295,10 +295,12 @@ function extent() {
   add(d.start); add(d.end);
   (d.tasks || []).forEach((t) => add(taskXY(t)));
   (d.robots || []).forEach((r) => { add(r.start); add(r.end); });
-  if (state.map) {
+  if (state.map) {  // the part of the map that has been seen (maps are mostly unknown)
     const m = state.map;
-    add([m.origin[0], m.origin[1]]);
-    add([m.origin[0] + m.width * m.resolution, m.origin[1] + m.height * m.resolution]);
+    const k = m.known || [m.origin[0], m.origin[1],
+      m.origin[0] + m.width * m.resolution, m.origin[1] + m.height * m.resolution];
+    add([k[0], k[1]]);
+    add([k[2], k[3]]);
   }
   if (!xs.length) return [0, 0, 100, 100];
   let [x0, x1, y0, y1] = [Math.min(...xs), Math.max(...xs), Math.min(...ys), Math.max(...ys)];
@@ -342,7 +344,8 @@ function draw() {
     label(xy, text, fill);
   };
   for (const robot of d.robots || []) { mark(robot.start, "#16a34a", "start", robot.id || "start"); }
-  mark(d.start, "#16a34a", "start", "S");
+  const closed = d.start && (!d.end || (d.end[0] === d.start[0] && d.end[1] === d.start[1]));
+  mark(d.start, "#16a34a", "start", closed ? "S = E" : "S");
   mark(d.end && (!d.start || d.end[0] !== d.start[0] || d.end[1] !== d.start[1]) ? d.end : null, "#dc2626", "end", "E");
   if (state.position) {
     el("circle", { cx: state.position[0], cy: state.position[1], r: r * 1.5, fill: "#7c3aed", "data-testid": "position" }, $("points"));
