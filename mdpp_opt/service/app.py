@@ -30,6 +30,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from mdpp_opt.errors import MdppError
 from mdpp_opt.service import models
+from mdpp_opt.service.dask_pool import DaskPool, inline_payload
 from mdpp_opt.service.instances import build_instance, map_folder
 from mdpp_opt.service.jobs import PLAN_FILES, RESULT, mcap_writer
 from mdpp_opt.service.maps import DISPLAY, map_info, save_map
@@ -115,9 +116,30 @@ class Service:
         self.store = JobStore(settings.data / "jobs.sqlite")
         self.checks = asyncio.Semaphore(CHECKS_AT_ONCE)
         self.drawing = threading.Lock()
-        self.pool = Pool(self.store, settings.workers, self.payload, self.wall_limit)
+        self.pool: Pool | DaskPool
+        if settings.scheduler:
+            self.pool = DaskPool(
+                self.store, settings.scheduler, self.inline_payload, self.wall_limit, self.folder
+            )
+        else:
+            self.pool = Pool(self.store, settings.workers, self.payload, self.wall_limit)
+        self.opened = False
+        self.closed = False
+
+    def inline_payload(self, record: dict[str, Any]) -> dict[str, Any]:
+        """The payload of a job for a Dask worker, which cannot read the server's disk."""
+        return inline_payload(self.payload(record), self.maps, self.plans)
 
     def open(self) -> None:
+        """Recover the jobs and start the workers (or connect to the cluster).
+
+        Raises
+        ------
+        MdppError
+            If the Dask cluster cannot be used (:class:`~mdpp_opt.batch.errors.ClusterError`).
+        """
+        if self.opened:
+            return
         # The instance checks' modules (numpy, shapely, the readers) load now, not during the
         # first submits.
         import mdpp_opt.geometry.freespace
@@ -128,9 +150,15 @@ class Service:
         for job in self.store.list("interrupted"):
             self.adopt_saved_plan(job)
         self.pool.start(queued)
+        self.opened = True
 
     def close(self) -> None:
-        self.pool.close()
+        """Stop the workers and close the store (once; later calls do nothing)."""
+        if self.closed:
+            return
+        self.closed = True
+        if self.opened:
+            self.pool.close()
         self.store.close()
 
     def folder(self, job_id: str) -> Path:

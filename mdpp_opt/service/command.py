@@ -49,7 +49,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     serve.add_argument(
         "--scheduler",
         metavar="ADDR",
-        help="run the jobs on this Dask cluster (tcp://host:8786) instead of local workers",
+        help="run the jobs on this Dask cluster (tcp://host:8786) instead of local workers; "
+        "its workers need mdpp-opt, not the server's disk",
     )
     serve.add_argument(
         "--max-upload",
@@ -95,14 +96,6 @@ def run(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return EXIT_USAGE
-    if args.scheduler:
-        print(
-            "error: --scheduler is not supported by mdpp serve yet: jobs need progress, cancel"
-            " and a stop request inside the running search, which the batch machinery's Dask"
-            " tasks do not carry (use --workers)",
-            file=sys.stderr,
-        )
-        return EXIT_USAGE
     data = Path(args.data)
     try:
         data.mkdir(parents=True, exist_ok=True)
@@ -111,7 +104,8 @@ def run(args: argparse.Namespace) -> int:
         return EXIT_USAGE
     import uvicorn
 
-    from mdpp_opt.service.app import Settings, create_app
+    from mdpp_opt.errors import MdppError
+    from mdpp_opt.service.app import Service, Settings, create_app
 
     settings = Settings(
         data=data,
@@ -123,7 +117,14 @@ def run(args: argparse.Namespace) -> int:
         wall_margin=args.wall_margin,
         scheduler=args.scheduler,
     )
-    app = create_app(settings)
+    service = Service(settings)
+    try:
+        service.open()  # before serving: a cluster that cannot be used is one line, exit 2
+    except MdppError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        service.store.close()
+        return EXIT_USAGE
+    app = create_app(settings, service)
     config = uvicorn.Config(
         app,
         host=args.host,
@@ -133,7 +134,10 @@ def run(args: argparse.Namespace) -> int:
         timeout_graceful_shutdown=5,
     )
     server = uvicorn.Server(config)
-    server.run()
+    try:
+        server.run()
+    finally:
+        service.close()  # if the lifespan did not (a port in use ends before it starts)
     return EXIT_OK if server.started else EXIT_USAGE
 
 
