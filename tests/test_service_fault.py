@@ -74,3 +74,27 @@ def test_kill_9_during_a_job_then_restart(tmp_path: Path) -> None:
             assert not list((data / "plans").rglob("*.tmp"))
     finally:
         server.stop()
+
+
+def test_a_stopped_server_leaves_its_running_job_interrupted_with_its_best_plan(
+    tmp_path: Path,
+) -> None:
+    data = tmp_path / "data"
+    server = Server(data, "--workers", "1").start()
+    try:
+        with server.client() as client:
+            body = {"instance": long_instance(), "solver": "routing", "time_limit": 60}
+            job_id = client.post("/v1/plans", json=body).json()["id"]
+            deadline = time.monotonic() + 60
+            while client.get(f"/v1/plans/{job_id}").json()["progress"]["best_length"] is None:
+                assert time.monotonic() < deadline
+                time.sleep(0.1)
+        asked = time.monotonic()
+        server.stop()  # SIGTERM: uvicorn's graceful shutdown
+        assert time.monotonic() - asked < 15
+        with running(data, "--workers", "1") as again, again.client() as client:
+            job = client.get(f"/v1/plans/{job_id}").json()
+            assert job["status"] == "interrupted" and job["length"] is not None, job
+            assert client.get(f"/v1/plans/{job_id}/plan.json").status_code == 200
+    finally:
+        server.stop()

@@ -90,6 +90,7 @@ class Pool:
         self._queue: collections.deque[str] = collections.deque()
         self._cond = threading.Condition()
         self._progress: dict[str, dict[str, Any]] = {}
+        self._cancelled: set[str] = set()  # asked while between the queue and a worker
         self._closing = threading.Event()
         self._slots = [_Slot(i) for i in range(workers)]
         self._threads: list[threading.Thread] = []
@@ -106,18 +107,23 @@ class Pool:
         self._thread(self._watch, "mdpp-watchdog")
 
     def close(self) -> None:
-        """Stop the workers: running jobs are killed (and stay ``running`` in the store, to
-        be ``interrupted`` at the next start, as after a crash)."""
+        """Stop the workers. A running job's worker sees its pipe close, as after a crash of
+        the server: it stops the search and saves the best plan (the job is ``interrupted``
+        at the next start, with that plan); it is killed if it takes longer than
+        :data:`CANCEL_GRACE` seconds and a little more."""
         self._closing.set()
         with self._cond:
             self._cond.notify_all()
         for slot in self._slots:
             with contextlib.suppress(Exception):
-                slot.conn.send(("exit", None))
+                if slot.job is None:
+                    slot.conn.send(("exit", None))
+                slot.conn.close()
+        deadline = time.monotonic() + CANCEL_GRACE + 2.0
         for slot in self._slots:
             if slot.process is None:
                 continue
-            slot.process.join(2.0 if slot.job is None else 0.0)
+            slot.process.join(max(0.0, deadline - time.monotonic()))
             if slot.process.is_alive():
                 slot.process.kill()
             slot.process.join(5.0)
@@ -173,6 +179,12 @@ class Pool:
             with contextlib.suppress(OSError, ValueError):
                 conn.send(("stop", job_id))
             return True
+        record = self.store.get(job_id)
+        if record is not None and record["status"] in ("queued", "running"):
+            # Taken from the queue, not yet on a worker: _run stops it when it gets there.
+            with self._cond:
+                self._cancelled.add(job_id)
+            return True
         return False
 
     def _dispatch(self) -> None:
@@ -211,6 +223,11 @@ class Pool:
         self._progress[job_id] = {"stage": "starting", "elapsed": 0.0}
         with contextlib.suppress(OSError, ValueError):  # a dead worker: its reader reports
             conn.send(("job", payload))
+        with self._cond:
+            late = job_id in self._cancelled
+            self._cancelled.discard(job_id)
+        if late:
+            self.cancel(job_id)
 
     def _read(self, slot: _Slot, conn: Any, process: Any) -> None:
         while True:
