@@ -339,3 +339,14 @@ def test_a_public_address_needs_a_token(tmp_path: Path) -> None:
     assert done.returncode == 2
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: --host 0.0.0.0 is not a loopback")
+
+
+def test_multipart_parts_are_read_byte_for_byte() -> None:
+    from mdpp_opt.service.app import _multipart
+
+    image = bytes(range(256)) * 40 + b"\r\n\r\n--x\r\n\n\r" + b"\x89PNG\r\n\x1a\n" * 30 + b"\r\n"
+    request = httpx.Request(
+        "POST", "http://x/", files={"yaml": ("a.yaml", b"a: 1\r\n"), "image": ("i.png", image)}
+    )
+    parts = _multipart(request.headers["content-type"], request.read())
+    assert parts == {"yaml": ("a.yaml", b"a: 1\r\n"), "image": ("i.png", image)}

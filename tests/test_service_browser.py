@@ -179,3 +179,17 @@ def test_progress_and_cancel_from_the_page(page: WebDriver, tmp_path: Path) -> N
     assert status.endswith("cancelled"), status
     assert time.monotonic() - asked < 4
     assert len(hooks(page, "route")) == 1  # the best plan so far is kept and drawn
+
+
+def test_a_geojson_instance_for_two_robots_draws_a_route_per_robot(page: WebDriver) -> None:
+    WebDriverWait(page, 20).until(lambda d: len(Select(hook(d, "solver")).options) > 3)
+    hook(page, "instance-file").send_keys(str(PAPER.with_suffix(".geojson")))
+    WebDriverWait(page, 10).until(lambda d: len(hooks(d, "task")) == 3)
+    hook(page, "robots").send_keys("2")
+    status = solve_on_page(page, "auto", "3")
+    assert status.endswith("done"), status
+    routes = route_points(page)
+    assert len(routes) == 2
+    assert all(route[0] == routes[0][0] for route in routes)  # both from the one start
+    nav2 = hook(page, "download-nav2").get_attribute("href")
+    assert nav2.endswith("/route.0.yaml") and "waypoints:" in httpx.get(nav2).text
