@@ -64,7 +64,14 @@ def test_health_and_schema(client: httpx.Client) -> None:
     for model in ("PlanRequest", "JobStatus", "JobCreated", "MapInfo", "ReplanRequest", "Progress"):
         assert model in schema["components"]["schemas"], model
     assert "/v1/plans/{job_id}/replan" in schema["paths"]
-    assert client.get("/docs").status_code == 200
+    docs = client.get("/docs")
+    assert docs.status_code == 200 and "/openapi.json" in client.get("/static/docs.js").text
+    # Nothing of the page or the API reference comes from elsewhere (no CDN).
+    from mdpp_opt.service.app import STATIC
+
+    for path in STATIC.iterdir():
+        text = path.read_text().replace("http://www.w3.org/2000/svg", "")  # a name, not a URL
+        assert "http://" not in text and "https://" not in text and 'src="//' not in text, path
     page = client.get("/")
     assert page.status_code == 200 and 'data-testid="canvas"' in page.text
     assert client.get("/static/app.js").status_code == 200

@@ -101,7 +101,9 @@ def error(status: int, message: str) -> JSONResponse:
     return JSONResponse({"error": " ".join(message.split())}, status_code=status)
 
 
-ERRORS = {code: {"model": models.ErrorBody} for code in (401, 404, 409, 413, 422, 429)}
+def errors(*codes: int) -> dict[int | str, dict[str, Any]]:
+    """The error answers of a route for the OpenAPI schema (401 only applies with a token)."""
+    return {code: {"model": models.ErrorBody} for code in (401, *codes)}
 
 
 class Service:
@@ -283,6 +285,9 @@ def create_app(settings: Settings, service: Service | None = None) -> FastAPI:
             f'({package}). Errors are JSON {{"error": "<one line>"}}.'
         ),
         lifespan=lifespan,
+        # /docs is the package's own page (FastAPI's Swagger UI loads from a CDN).
+        docs_url=None,
+        redoc_url=None,
     )
     app.state.service = service
     _install_error_handlers(app)
@@ -299,6 +304,11 @@ def create_app(settings: Settings, service: Service | None = None) -> FastAPI:
     @app.get("/", include_in_schema=False)
     async def page() -> FileResponse:
         return FileResponse(STATIC / "index.html", media_type="text/html")
+
+    @app.get("/docs", include_in_schema=False)
+    async def docs() -> FileResponse:
+        """The API reference, drawn from ``/openapi.json`` by the package's own script."""
+        return FileResponse(STATIC / "docs.html", media_type="text/html")
 
     return app
 
@@ -317,7 +327,7 @@ def _auth(token: str | None) -> Callable[[Request], Awaitable[None]]:
 
 
 def _v1(service: Service) -> APIRouter:
-    router = APIRouter(prefix="/v1", responses=ERRORS)
+    router = APIRouter(prefix="/v1")
     settings = service.settings
 
     @router.post(
@@ -342,6 +352,7 @@ def _v1(service: Service) -> APIRouter:
                 },
             }
         },
+        responses=errors(413, 422),
     )
     async def upload_map(request: Request) -> JSONResponse:
         """Upload a ROS map_server map (its YAML and image); instances refer to it as
@@ -357,7 +368,9 @@ def _v1(service: Service) -> APIRouter:
             raise ServiceError(422, str(exc)) from None
         return JSONResponse(info, status_code=201)
 
-    @router.get("/maps/{map_id}", response_model=models.MapInfo, tags=["maps"])
+    @router.get(
+        "/maps/{map_id}", response_model=models.MapInfo, tags=["maps"], responses=errors(404)
+    )
     async def get_map(map_id: str) -> dict[str, Any]:
         """An uploaded map's description."""
         info = map_info(service.maps, map_id)
@@ -369,7 +382,7 @@ def _v1(service: Service) -> APIRouter:
         "/maps/{map_id}/image.png",
         response_class=FileResponse,
         tags=["maps"],
-        responses={200: {"content": {"image/png": {}}}},
+        responses={200: {"content": {"image/png": {}}}, **errors(404)},
     )
     async def map_image(map_id: str) -> FileResponse:
         """The map as a PNG (free white, occupied black, unknown grey) for drawing."""
@@ -377,7 +390,13 @@ def _v1(service: Service) -> APIRouter:
             raise ServiceError(404, f"no map {map_id!r}")
         return FileResponse(map_folder(service.maps, map_id) / DISPLAY, media_type="image/png")
 
-    @router.post("/plans", status_code=202, response_model=models.JobCreated, tags=["plans"])
+    @router.post(
+        "/plans",
+        status_code=202,
+        response_model=models.JobCreated,
+        tags=["plans"],
+        responses=errors(413, 422, 429),
+    )
     async def submit(body: models.PlanRequest) -> models.JobCreated:
         """Queue a plan job; the instance is checked first, as ``mdpp solve`` checks it."""
         limit = _time_limit(body.time_limit, settings)
@@ -389,7 +408,7 @@ def _v1(service: Service) -> APIRouter:
         )
         return models.JobCreated(id=job_id, status="queued")
 
-    @router.get("/plans", response_model=models.JobList, tags=["plans"])
+    @router.get("/plans", response_model=models.JobList, tags=["plans"], responses=errors(422))
     async def list_jobs(
         status: Annotated[models.Status | None, Query()] = None,  # type: ignore[valid-type]
         limit: Annotated[int, Query(ge=1, le=1000)] = 100,
@@ -398,12 +417,19 @@ def _v1(service: Service) -> APIRouter:
         jobs = await asyncio.to_thread(service.store.list, status, limit)
         return models.JobList(jobs=[service.status(job) for job in jobs])
 
-    @router.get("/plans/{job_id}", response_model=models.JobStatus, tags=["plans"])
+    @router.get(
+        "/plans/{job_id}", response_model=models.JobStatus, tags=["plans"], responses=errors(404)
+    )
     async def get_job(job_id: str) -> models.JobStatus:
         """A job's status, result and progress."""
         return service.status(service.job(job_id))
 
-    @router.delete("/plans/{job_id}", response_model=models.JobStatus, tags=["plans"])
+    @router.delete(
+        "/plans/{job_id}",
+        response_model=models.JobStatus,
+        tags=["plans"],
+        responses=errors(404, 409),
+    )
     async def cancel(job_id: str) -> models.JobStatus:
         """Stop a job (within about two seconds); its best plan is kept, status
         ``cancelled``. A job that has ended is left as it is (409)."""
@@ -415,7 +441,11 @@ def _v1(service: Service) -> APIRouter:
         return service.status(service.job(job_id))
 
     @router.post(
-        "/plans/{job_id}/replan", status_code=202, response_model=models.JobCreated, tags=["plans"]
+        "/plans/{job_id}/replan",
+        status_code=202,
+        response_model=models.JobCreated,
+        tags=["plans"],
+        responses=errors(404, 409, 413, 422, 429),
     )
     async def replan(job_id: str, body: models.ReplanRequest) -> models.JobCreated:
         """Queue a new job on the instance re-planned from this job's plan and ``body``'s
@@ -452,7 +482,10 @@ def _v1(service: Service) -> APIRouter:
         "/plans/{job_id}/{name}",
         response_class=Response,
         tags=["plans"],
-        responses={200: {"content": {m: {} for m in sorted(set(MEDIA.values()))}}},
+        responses={
+            200: {"content": {m: {} for m in sorted(set(MEDIA.values()))}},
+            **errors(404, 409),
+        },
     )
     async def job_file(job_id: str, name: str) -> Response:
         """A job's file: ``plan.json``, ``plan.geojson``, ``route.yaml`` (fleets:
