@@ -27,22 +27,25 @@ INSTANCE = ROOT / "instances" / "turtlebot3-world.json"
 
 
 def main() -> int:
-    with tempfile.TemporaryDirectory() as tmp, running(Path(tmp) / "data", "--workers", "2") as server:
-        with chromium(1280, 1000) as page:
-            page.get(server.url + "/")
-            WebDriverWait(page, 20).until(lambda d: len(Select(hook(d, "solver")).options) > 3)
-            hook(page, "map-yaml").send_keys(str(MAP / "map.yaml"))
-            hook(page, "map-image").send_keys(str(MAP / "map.pgm"))
-            WebDriverWait(page, 60).until(lambda d: "uploaded" in hook(d, "status").text)
-            hook(page, "instance-file").send_keys(str(INSTANCE))
-            WebDriverWait(page, 20).until(lambda d: len(hooks(d, "task")) == 12)
-            limit = hook(page, "time-limit")
-            limit.clear()
-            limit.send_keys("5")
-            hook(page, "solve").click()
-            status = wait_until_done(page, 120)
-            print(status)
-            page.save_screenshot(str(ROOT / "docs" / "service.png"))
+    with (
+        tempfile.TemporaryDirectory() as tmp,
+        running(Path(tmp) / "data", "--workers", "2") as server,
+        chromium(1280, 1000) as page,
+    ):
+        page.get(server.url + "/")
+        WebDriverWait(page, 20).until(lambda d: len(Select(hook(d, "solver")).options) > 3)
+        hook(page, "map-yaml").send_keys(str(MAP / "map.yaml"))
+        hook(page, "map-image").send_keys(str(MAP / "map.pgm"))
+        WebDriverWait(page, 60).until(lambda d: "uploaded" in hook(d, "status").text)
+        hook(page, "instance-file").send_keys(str(INSTANCE))
+        WebDriverWait(page, 20).until(lambda d: len(hooks(d, "task")) == 12)
+        limit = hook(page, "time-limit")
+        limit.clear()
+        limit.send_keys("5")
+        hook(page, "solve").click()
+        status = wait_until_done(page, 120)
+        print(status)
+        page.save_screenshot(str(ROOT / "docs" / "service.png"))
     return 0 if status.endswith("done") else 1
 
 
