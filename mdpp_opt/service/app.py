@@ -434,7 +434,10 @@ def _v1(service: Service) -> APIRouter:
         """Stop a job (within about two seconds); its best plan is kept, status
         ``cancelled``. A job that has ended is left as it is (409)."""
         job = service.job(job_id)
-        if job["status"] not in ("queued", "running") or not service.pool.cancel(job_id):
+        # In a thread: on a Dask cluster cancelling is a call to its scheduler.
+        if job["status"] not in ("queued", "running") or not await asyncio.to_thread(
+            service.pool.cancel, job_id
+        ):
             job = service.job(job_id)
             if job["status"] not in ("queued", "running"):
                 raise ServiceError(409, f"job {job_id} has ended ({job['status']})")
