@@ -305,16 +305,22 @@ def test_limits_body_queue_and_wall(tmp_path: Path) -> None:
         chunks = (b"x" * 1000 for _ in range(80))  # no Content-Length: counted as it comes
         answer = client.post("/v1/maps", content=chunks, headers={"content-type": "text/plain"})
         assert answer.status_code == 413
-        # A job of 0.1 s has a wall limit of 0.35 s (1.5 x 0.1 + 0.2): the geometry of 2,000
-        # tasks alone (not bounded by the time limit) takes longer, so its worker is killed.
-        running_id = submit(client, long_instance(2000, seed=4), solver="routing", time_limit=0.1)
-        wait_for(client, running_id, ("running", *("done", "failed")), timeout=60)
-        queued = submit(client, paper(), solver="held-karp")
+        # The queue: one job runs, one waits, the next is refused.
+        busy = submit(client, long_instance(), solver="routing", time_limit=30)
+        wait_for(client, busy, ("running", "done", "failed"), timeout=60)
+        waiting = submit(client, paper(), solver="held-karp")
         full = client.post("/v1/plans", json={"instance": paper()})
         assert full.status_code == 429 and "queue is full" in full.json()["error"]
-        job = wait_for(client, running_id, timeout=60)
+        assert client.delete(f"/v1/plans/{waiting}").json()["status"] == "cancelled"
+        client.delete(f"/v1/plans/{busy}")
+        assert wait_for(client, busy, timeout=15)["status"] == "cancelled"
+        # A job of 0.1 s has a wall limit of 0.35 s (1.5 x 0.1 + 0.2): the geometry of 2,000
+        # tasks alone (not bounded by the time limit) takes longer, so its worker is killed.
+        stuck = submit(client, long_instance(2000, seed=4), solver="routing", time_limit=0.1)
+        job = wait_for(client, stuck, timeout=60)
         assert job["status"] == "failed" and "wall limit" in job["error"], job
-        assert wait_for(client, queued, timeout=60)["status"] == "done"  # a new worker runs it
+        after = submit(client, paper(), solver="held-karp")
+        assert wait_for(client, after, timeout=60)["status"] == "done"  # on a new worker
 
 
 def test_token(tmp_path: Path) -> None:
