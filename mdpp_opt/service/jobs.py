@@ -40,21 +40,26 @@ PROGRESS_EVERY = 0.25
 RESULT = "result.json"
 PLAN_FILES = ("plan.json", "plan.geojson", "route.yaml", "route.mcap", "plot.svg", "plot.png")
 
-MCAP_WRITER = ("mdpp_opt.writers.mcap", "plan_to_mcap")
-"""Where the ``route.mcap`` writer is expected (issue 26): ``plan_to_mcap(plan, instance) ->
-bytes``. Until that module exists jobs write no ``route.mcap`` and the service answers 404."""
+MCAP_WRITERS = (
+    ("mdpp_opt.writers.ros2_bag", "plan_to_mcap"),
+    ("mdpp_opt.writers.mcap", "plan_to_mcap"),
+)
+"""Where the ``route.mcap`` writer may be (issue 26): ``plan_to_mcap(plan, instance) -> bytes``.
+Without one, jobs write no ``route.mcap`` and the service answers 404 for it."""
 
 
 def mcap_writer() -> Callable[..., bytes] | None:
-    """The MCAP writer of :data:`MCAP_WRITER`, or ``None`` while there is none."""
-    module, name = MCAP_WRITER
-    try:
-        found = importlib.util.find_spec(module)
-    except (ImportError, ValueError):
-        return None
-    if found is None:
-        return None
-    return getattr(importlib.import_module(module), name, None)
+    """The first MCAP writer of :data:`MCAP_WRITERS` that is installed, else ``None``."""
+    for module, name in MCAP_WRITERS:
+        try:
+            found = importlib.util.find_spec(module)
+        except (ImportError, ValueError):
+            continue
+        if found is not None:
+            writer = getattr(importlib.import_module(module), name, None)
+            if writer is not None:
+                return writer
+    return None
 
 
 def run_job(payload: dict[str, Any], request: StopRequest, report: Report) -> dict[str, Any]:
