@@ -139,6 +139,7 @@ def build_instance(
         from mdpp_opt.readers.json_instance import instance_from_mapping
 
         instance = instance_from_mapping(resolved, "instance", base=None)
+    _refuse_other_files(instance, maps)
     if robots is not None or objective is not None:
         instance = instance.as_fleet(robots, objective)
     if check:
@@ -146,6 +147,29 @@ def build_instance(
 
         free_space_of(instance)
     return instance
+
+
+def _refuse_other_files(instance: Instance, maps: Path) -> None:
+    """A backstop for fields this module does not know yet: an instance that read any file
+    outside the uploaded maps is refused (the instance's ``input_files``, where it has them).
+
+    Raises
+    ------
+    InstanceError
+        Naming the file's field kind.
+    """
+    files = getattr(instance, "input_files", None)
+    if not callable(files):
+        return
+    root = maps.resolve()
+    for name in files():
+        path = Path(name).resolve()
+        if path != root and root not in path.parents:
+            raise InstanceError(
+                "the instance names a file, which the service does not read: give its data"
+                " inline (maps: upload them with POST /v1/maps)",
+                "instance",
+            )
 
 
 def stored_instance(instance: Instance, map_reference: str | None) -> dict[str, Any]:
