@@ -250,8 +250,10 @@ def build_parser() -> argparse.ArgumentParser:
     _add_generate_command(commands)
     _add_batch_command(commands)
     from mdpp_opt.replan.command import add_parser as add_replan_parser  # replan: issue 24
+    from mdpp_opt.service.command import add_parser as add_serve_command  # nothing heavy
 
     add_replan_parser(commands)
+    add_serve_command(commands)
     return parser
 
 
