@@ -808,29 +808,38 @@ def iterate(
 
 
 def _compile() -> None:
-    """Compile every entry point (or load it from numba's cache) on a tiny problem with the
-    argument types the search uses."""
+    """Compile every entry point (or load it from numba's cache) on a tiny problem, with the
+    arguments built exactly as the search builds them (:func:`~mdpp_opt.ordering.fleet.search.
+    kernel_arrays` of a :class:`~mdpp_opt.ordering.problem.Problem`: read-only costs and
+    tasks), so that the first search compiles nothing inside its clock (numba compiles a
+    read-only array apart from a writable one)."""
+    from mdpp_opt.ordering.fleet.search import kernel_arrays, objective_code
+    from mdpp_opt.ordering.problem import Problem
+
     points = np.array([[0, 0], [4, 0], [1, 1], [2, 3], [3, 1], [1, 3], [3, 3], [2, 0]], float)
     d = np.sqrt(((points[:, None, :] - points[None, :, :]) ** 2).sum(axis=2))
-    d.flags.writeable = False  # as Problem.cost is: numba compiles read-only arrays apart
     routes = [(0, 2, 3, 4, 0), (1, 5, 6, 7, 1)]
-    size = len(points)
-    tasks = np.array([2, 3, 4, 5, 6, 7], dtype=np.int64)
-    near = np.argsort(d + np.diag(np.full(size, np.inf)), axis=1)[:, :4].astype(np.int64)
-    adj = near.copy()
-    limit = np.full(2, np.inf)
-    current = routes_arrays(size, routes, d)
-    trial = routes_arrays(size, routes, d)
-    best = routes_arrays(size, routes, d)
-    work = workspace(size, current.seq.shape[1], 0)
-    for objective in (MAKESPAN, TOTAL):
+    for objective in ("makespan", "total"):
+        problem = Problem(d, (0, 1), (0, 1), objective=objective, max_lengths=(100.0, None))
+        near, adj, tasks, limit = kernel_arrays(problem)
+        code = objective_code(problem)
+        cost = problem.cost
+        size = problem.size
+        current = routes_arrays(size, routes, cost)
+        trial = routes_arrays(size, routes, cost)
+        best = routes_arrays(size, routes, cost)
+        work = workspace(size, current.seq.shape[1], 0)
         for v in tasks:
             push(current, work, v)
-        local_search(d, near, current, limit, objective, True, tasks, work, True)
+        local_search(cost, near, current, limit, code, problem.symmetric, tasks, work, True)
         iterate(
-            d, near, adj, limit, objective, True, tasks, current, trial, best,
+            cost, near, adj, limit, code, problem.symmetric, tasks, current, trial, best,
             2, 0.01, 0.001, 3, 2, 0.01, 0.001, work,
         )  # fmt: skip
+        better(trial, best, code)
+        copy_routes(trial, current)
+        work.removed[: len(tasks)] = tasks
+        recreate(cost, routes_arrays(size, [(0, 0), (1, 1)], cost), limit, code, len(tasks), 0.0, work)
 
 
 _compiled = threading.Event()
