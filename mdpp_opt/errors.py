@@ -32,6 +32,14 @@ class UnreachableError(InstanceError):
     """A terminal cannot be reached from the start through free space."""
 
 
+class SolverFault(RuntimeError):
+    """A solver broke its own promise: routes that miss or repeat a task, leave from the wrong
+    node or break a limit. A bug in mdpp-opt, not in the input, so it is deliberately no
+    :class:`MdppError`: the CLI reports it as an internal error (exit 70), not as bad input
+    (exit 2), and no plan is built from the routes.
+    """
+
+
 class SolverError(MdppError):
     """A solver was asked for something it cannot do (unknown name, too many tasks, bad limit)."""
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import logging
 import time
 
-from mdpp_opt.errors import SearchInterrupted, SolverError
+from mdpp_opt.errors import SearchInterrupted, SolverError, SolverFault
 from mdpp_opt.fleet_plan import fleet_plan, fleet_problem
 from mdpp_opt.geometry.distances import distance_matrix
 from mdpp_opt.instance import Instance
@@ -282,7 +282,7 @@ def _check_sequence(sequence: tuple[int, ...], k: int, solver: str) -> None:
         or sequence[-1] != k - 1
         or inner != list(range(1, k - 1))
     ):
-        raise SolverError(f"solver {solver!r} returned an invalid order of the {k - 2} tasks")
+        raise SolverFault(f"solver {solver!r} returned an invalid order of the {k - 2} tasks")
 
 
 def _with_timings(plan: Plan | FleetPlan, timings: dict[str, float]) -> Plan | FleetPlan:

@@ -13,7 +13,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from mdpp_opt.errors import SolverError
+from mdpp_opt.errors import SolverError, SolverFault
 from mdpp_opt.ordering.problem import MAKESPAN, Problem, sequence_length
 from mdpp_opt.ordering.result import FEASIBLE, OPTIMAL, OrderResult, Route
 
@@ -91,23 +91,23 @@ def check_routes(problem: Problem, routes: Sequence[Sequence[int]], solver: str)
 
     Raises
     ------
-    SolverError
+    SolverFault
         Naming the solver and what is wrong: every solver promises these routes, so this
-        means a fault, and no plan may be built from them.
+        is a bug (exit 70 from the CLI), and no plan may be built from them.
     """
     if len(routes) != problem.route_count:
-        raise SolverError(
+        raise SolverFault(
             f"solver {solver!r} returned {len(routes)} routes for {problem.route_count} robots"
         )
     visited: list[int] = []
     for r, route in enumerate(routes):
         if len(route) < 2 or route[0] != problem.starts[r] or route[-1] != problem.ends[r]:
-            raise SolverError(f"solver {solver!r} returned route {r} with the wrong ends")
+            raise SolverFault(f"solver {solver!r} returned route {r} with the wrong ends")
         visited.extend(route[1:-1])
     if sorted(visited) != [int(t) for t in problem.tasks]:
-        raise SolverError(f"solver {solver!r} did not visit every task exactly once")
+        raise SolverFault(f"solver {solver!r} did not visit every task exactly once")
     if not within_limits(problem, route_lengths(problem, routes)):
-        raise SolverError(f"solver {solver!r} returned a route longer than its max_length")
+        raise SolverFault(f"solver {solver!r} returned a route longer than its max_length")
 
 
 def empty_routes(problem: Problem) -> tuple[Route, ...]:
