@@ -384,20 +384,11 @@ def _check_solve_outputs(args: argparse.Namespace) -> None:
 
 
 def _refuse_map_files(plans: Sequence[str], instance: Instance) -> None:
-    """A ``.yaml`` output must not overwrite the map YAML (or image) the instance reads.
+    """Every generated output (a fleet's per-robot Nav2 files too) against the inputs and
+    each other, once the instance is loaded and still before the search."""
+    from mdpp_opt.writers.nav2 import check_generated_files
 
-    Only known once the instance is loaded, still before the search. The map's name is taken
-    both as given and against the instance's folder (instance files name maps relative to
-    themselves), so whichever the reader kept, the map is protected.
-    """
-    grid = instance.grid
-    if grid is None:
-        return
-    folder = Path(instance.source).parent if instance.source else Path()
-    inputs = [grid.source, str(folder / grid.source), grid.image]
-    for path in plans:
-        if any(_same_file(path, used) for used in inputs):
-            raise UsageError(f"plan file {path!r} is the map file {grid.name!r} itself")
+    check_generated_files(plans, instance)
 
 
 def _plan_outputs(args: argparse.Namespace, instance: Instance, plan: Plan) -> list[Output]:

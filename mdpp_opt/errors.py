@@ -32,7 +32,7 @@ class UnreachableError(InstanceError):
     """A terminal cannot be reached from the start through free space."""
 
 
-class SolverFault(RuntimeError):
+class SolverFault(RuntimeError):  # noqa: N818 - a bug, named as one
     """A solver broke its own promise: routes that miss or repeat a task, leave from the wrong
     node or break a limit. A bug in mdpp-opt, not in the input, so it is deliberately no
     :class:`MdppError`: the CLI reports it as an internal error (exit 70), not as bad input

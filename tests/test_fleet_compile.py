@@ -39,11 +39,8 @@ def test_the_search_uses_only_the_signatures_the_warm_up_compiled() -> None:
 # keep the limit (the compile happens before it starts).
 PROBE = """
 import json, sys
-import numpy as np
-from mdpp_opt.instance import load_instance
-from mdpp_opt.solve import solve
-plan = solve(load_instance(sys.argv[1]), solver="routing", time_limit=2.0, seed=0)
-print(json.dumps(plan.timings))
+from mdpp_opt.cli import main
+sys.exit(main(["solve", sys.argv[1], "--solver", "routing", "--time-limit", "2", "--json", "-q"]))
 """
 
 
@@ -57,10 +54,11 @@ def test_first_search_on_an_empty_compile_cache_keeps_its_limit(tmp_path: Path) 
     }
     path = tmp_path / "fleet.json"
     path.write_text(json.dumps(instance))
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba-cache")}
+    root = str(Path(__file__).parents[1])
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba-cache"), "PYTHONPATH": root}
     done = subprocess.run(
         [sys.executable, "-c", PROBE, str(path)],
         capture_output=True, text=True, env=env, check=True, timeout=600,
     )  # fmt: skip
-    timings = json.loads(done.stdout.strip().splitlines()[-1])
+    timings = json.loads(done.stdout)["timings"]
     assert timings["ordering"] < 2.0 + 1.5, timings

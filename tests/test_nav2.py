@@ -20,6 +20,7 @@ import yaml
 
 from mdpp_opt import load_instance, solve
 from mdpp_opt.cli import main
+from mdpp_opt.errors import OutputError
 from mdpp_opt.geometry.distances import distance_matrix
 from mdpp_opt.instance import Instance, Point, Task
 from mdpp_opt.plan import Leg, Plan
@@ -308,7 +309,7 @@ def test_a_map_yaml_output_over_the_map_is_refused(tmp_path: Path) -> None:
     grid = OccupancyGrid("maps/site.yaml", image, 1.0, (0.0, 0.0, 0.0), cells, cells)
     source = str(tmp_path / "site.json")
     instance = Instance("site", (0.5, 0.5), (1.5, 1.5), (), grid=grid, source=source)
-    with pytest.raises(cli.UsageError, match=r"map file 'site\.yaml'"):
+    with pytest.raises(OutputError, match=r"map file 'site\.yaml'"):
         cli._refuse_map_files([str(tmp_path / "maps" / "site.yaml")], instance)
     cli._refuse_map_files([str(tmp_path / "route.yaml")], instance)
 

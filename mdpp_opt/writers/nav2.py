@@ -128,22 +128,91 @@ def robot_file_names(path: str, robots: Sequence[str]) -> list[str]:
     """Where each robot's waypoint file goes for ``-o route.yaml``: ``route.<id>.yaml``.
 
     Characters other than letters, digits, ``-`` and ``_`` in an id become ``_`` (an id may
-    hold ``/`` or spaces); ids that become equal get their robot's position appended
-    (``route.a_b.yaml``, ``route.a_b-2.yaml``), so every robot gets a file of its own.
+    hold ``/`` or spaces); an id that then equals an earlier one (letter case aside: some file
+    systems ignore it) gets its robot's position appended (``route.a_b.yaml``,
+    ``route.a_b-2.yaml``), and more while that is taken too or is another robot's own name
+    (ids ``a b``, ``a/b`` and ``a_b-1``), so every robot gets a file of its own.
     """
     import re
     from pathlib import PurePath
 
     given = PurePath(path)
+    bases = [re.sub(r"[^A-Za-z0-9_-]", "_", robot) or "robot" for robot in robots]
+    reserved = {base.lower() for base in bases}  # the names robots get without a suffix
     names: list[str] = []
     taken: set[str] = set()
-    for position, robot in enumerate(robots):
-        safe = re.sub(r"[^A-Za-z0-9_-]", "_", robot) or "robot"
-        if safe.lower() in taken:
-            safe = f"{safe}-{position}"
+    for position, base in enumerate(bases):
+        safe = base
+        extra = 1
+        while safe.lower() in taken or (safe != base and safe.lower() in reserved):
+            safe = f"{base}-{position}" if extra == 1 else f"{base}-{position}-{extra}"
+            extra += 1
         taken.add(safe.lower())
         names.append(str(given.with_name(f"{given.stem}.{safe}{given.suffix}")))
     return names
+
+
+def generated_files(paths: Sequence[str], instance: Instance) -> list[str]:
+    """Every file ``solve -o PATH ...`` writes for ``instance``, in order: a fleet's ``.yaml``
+    becomes one file per robot (:func:`robot_file_names`), any other path is itself."""
+    files: list[str] = []
+    for path in paths:
+        if instance.fleet and path.lower().endswith((".yaml", ".yml")):
+            files.extend(robot_file_names(path, [robot.id for robot in instance.robots]))
+        else:
+            files.append(path)
+    return files
+
+
+def check_generated_files(paths: Sequence[str], instance: Instance) -> None:
+    """Refuse, before the search, outputs that would overwrite an input or each other.
+
+    Every generated name (:func:`generated_files`: a fleet's per-robot Nav2 files too) is
+    compared with the instance file, the map YAML it names (as given and against the
+    instance's folder) and the map's image, and with every other generated name.
+
+    Raises
+    ------
+    OutputError
+        Naming the output and what it would overwrite.
+    """
+    from pathlib import Path
+
+    from mdpp_opt.errors import OutputError
+
+    inputs: list[tuple[str, str]] = []
+    if instance.source:
+        inputs.append((instance.source, "the instance file"))
+    grid = instance.grid
+    if grid is not None:
+        folder = Path(instance.source).parent if instance.source else Path()
+        for used in (grid.source, str(folder / grid.source), grid.image):
+            inputs.append((used, f"the map file {grid.name!r}"))
+    files = generated_files(paths, instance)
+    for i, path in enumerate(files):
+        for used, what in inputs:
+            if _same_file(path, used):
+                raise OutputError(f"output {path!r} would overwrite {what}", path)
+        for earlier in files[:i]:
+            if _same_file(path, earlier):
+                raise OutputError(f"output {path!r} is the same file as {earlier!r}", path)
+
+
+def _same_file(a: str, b: str) -> bool:
+    """Whether two paths name one file: equal once links are resolved, or one existing file
+    under two names (a hard link; a file system that ignores letter case)."""
+    from pathlib import Path
+
+    try:
+        left, right = Path(a).resolve(), Path(b).resolve()
+    except (OSError, ValueError, RuntimeError):
+        return False
+    if left == right:
+        return True
+    try:
+        return left.exists() and right.exists() and left.samefile(right)
+    except OSError:
+        return False
 
 
 def route_waypoints(
@@ -259,7 +328,9 @@ def _number(value: float) -> str:
 
 __all__ = [
     "Waypoint",
+    "check_generated_files",
     "fleet_plan_to_nav2",
+    "generated_files",
     "plan_to_nav2",
     "plan_waypoints",
     "robot_file_names",

@@ -839,7 +839,8 @@ def _compile() -> None:
         better(trial, best, code)
         copy_routes(trial, current)
         work.removed[: len(tasks)] = tasks
-        recreate(cost, routes_arrays(size, [(0, 0), (1, 1)], cost), limit, code, len(tasks), 0.0, work)
+        empty = routes_arrays(size, [(0, 0), (1, 1)], cost)
+        recreate(cost, empty, limit, code, len(tasks), 0.0, work)
 
 
 _compiled = threading.Event()
