@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from mdpp_opt.ordering.fleet.objective import fleet_result
+from mdpp_opt.ordering.fleet.objective import InfeasibleLimits, fleet_result
 from mdpp_opt.ordering.problem import Problem
 from mdpp_opt.ordering.result import FEASIBLE, OPTIMAL, Incumbent, OrderResult
 from mdpp_opt.ordering.stop import Stop
@@ -70,6 +70,9 @@ def fleet_auto(
       ``cp-sat`` hinted with its solution: ``"optimal"`` when CP-SAT proves it, else the better
       solution with the better bound;
     - larger: ``routing`` with its lower bound.
+
+    When routing finds no plan within the limits, which proves nothing, the subset programme
+    or CP-SAT decides before the limits are called infeasible (:func:`_exact_after_routing`).
     """
     stop = stop or Stop()
     t, m = len(problem.tasks), problem.route_count
@@ -89,10 +92,40 @@ def fleet_auto(
     from mdpp_opt.ordering.fleet.routing import fleet_routing
 
     if problem.size > PROOF_MAX_NODES:
-        return replace(
-            fleet_routing(problem, stop, seed=seed, incumbent=incumbent), solver="routing"
-        )
+        try:
+            return replace(
+                fleet_routing(problem, stop, seed=seed, incumbent=incumbent), solver="routing"
+            )
+        except InfeasibleLimits:
+            return _exact_after_routing(problem, stop, seed, incumbent)
     return _routing_then_proof(problem, stop.or_within(PROOF_DEFAULT_TIME), seed, incumbent)
+
+
+def _exact_after_routing(
+    problem: Problem, stop: Stop, seed: int, incumbent: Incumbent | None
+) -> OrderResult:
+    """Routing found no plan within the limits (its integer capacities may cut a route that
+    is feasible by a rounding, and it may just not find one): that is no proof, so an exact
+    solver decides, with the time left: the subset programme when its table fits, else CP-SAT
+    when its model does. Only a size neither takes keeps routing's ``InfeasibleLimits``.
+
+    Raises
+    ------
+    InfeasibleLimits
+        From the exact solver (proven, or none found before the stop) or, above both sizes,
+        routing's.
+    """
+    from mdpp_opt.ordering.fleet.cp_sat import MAX_ARCS, arc_count, fleet_cp_sat
+    from mdpp_opt.ordering.fleet.subsets import subset_dp
+
+    if problem.route_count * 3 ** len(problem.tasks) <= SUBSET_MAX_WORK:
+        return replace(subset_dp(problem, stop, seed=seed, incumbent=incumbent), solver="held-karp")
+    if arc_count(problem) <= MAX_ARCS:
+        return replace(fleet_cp_sat(problem, stop, seed=seed, incumbent=incumbent), solver="cp-sat")
+    raise InfeasibleLimits(
+        "no plan that keeps every robot within its max_length was found in the time "
+        f"(routing; {len(problem.tasks)} tasks are too many for an exact solver to decide)"
+    )
 
 
 def _routing_then_proof(
@@ -101,7 +134,10 @@ def _routing_then_proof(
     from mdpp_opt.ordering.fleet.cp_sat import fleet_cp_sat
     from mdpp_opt.ordering.fleet.routing import fleet_routing
 
-    routed = fleet_routing(problem, stop.share(ROUTING_SHARE), seed=seed, incumbent=incumbent)
+    try:
+        routed = fleet_routing(problem, stop.share(ROUTING_SHARE), seed=seed, incumbent=incumbent)
+    except InfeasibleLimits:
+        return _exact_after_routing(problem, stop, seed, incumbent)
     if stop.requested or routed.status == OPTIMAL:
         return replace(routed, solver="routing")
     proved = fleet_cp_sat(problem, stop, seed=seed, incumbent=incumbent, hint=routed.routes)

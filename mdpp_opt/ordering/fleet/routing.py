@@ -24,6 +24,7 @@ from mdpp_opt.ordering import polish_kernel
 from mdpp_opt.ordering.fleet import moves
 from mdpp_opt.ordering.fleet.lower_bound import fleet_lower_bound
 from mdpp_opt.ordering.fleet.objective import (
+    LIMIT_TOLERANCE,
     InfeasibleLimits,
     fleet_result,
     route_lengths,
@@ -120,6 +121,7 @@ def fleet_routing(
     ``floor(limit * scale) - ceil(k / 2)``: a route of at most ``k`` arcs, each rounded by at
     most half a unit, then never exceeds its float limit, and a float-feasible route is cut
     only when it is within ``k / 2`` units (``k / 2 * 1e-7`` of the longest arc) of the limit.
+    Integer costs are not rounded: the capacity is the limit itself, and nothing is cut.
     Every plan is checked in floats before it is kept.
     """
     stop = stop or Stop()
@@ -212,7 +214,8 @@ def first_routes(
     model = pywrapcp.RoutingModel(manager)
     transit = model.RegisterTransitMatrix(integers.tolist())
     model.SetArcCostEvaluatorOfAllVehicles(transit)
-    capacities = [_capacity(problem.limit(r), scale, k) for r in range(m)]
+    exact = scale == 1.0 and problem.integral  # the integers are the costs themselves
+    capacities = [_capacity(problem.limit(r), scale, k, exact) for r in range(m)]
     model.AddDimensionWithVehicleCapacity(transit, 0, capacities, True, "distance")
     if problem.objective == MAKESPAN and m > 1:
         model.GetDimensionOrDie("distance").SetGlobalSpanCostCoefficient(SPAN_COST)
@@ -256,10 +259,21 @@ def first_routes(
     return _routes(model, manager, m, solution.Value)
 
 
-def _capacity(limit: float, scale: float, k: int) -> int:
-    """A robot's limit in the model's integer units, lowered by the rounding of ``k`` arcs."""
+def _capacity(limit: float, scale: float, k: int, exact: bool = False) -> int:
+    """A robot's limit in the model's integer units.
+
+    With ``exact`` costs (integers kept as they are, ``scale = 1``) nothing is rounded: the
+    capacity is the limit itself (with its tolerance), and a route exactly at its limit fits.
+    Otherwise it is lowered by the rounding of ``k`` arcs (half a unit each), so that the model
+    never admits a route over its float limit; a feasible route within ``k / 2`` units of the
+    limit may then be cut, which is why a failed search is not a proof
+    (:func:`~mdpp_opt.ordering.fleet.auto.fleet_auto` asks an exact solver before it calls
+    the limits infeasible).
+    """
     if math.isinf(limit):
         return _CAPACITY_MAX
+    if exact:
+        return int(max(0, min(_CAPACITY_MAX, math.floor(limit * (1 + LIMIT_TOLERANCE)))))
     return int(max(0, min(_CAPACITY_MAX, math.floor(limit * scale) - math.ceil(k / 2))))
 
 
