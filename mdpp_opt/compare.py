@@ -8,12 +8,10 @@ from dataclasses import dataclass
 
 from mdpp_opt.errors import SolverError
 from mdpp_opt.ordering import EXACT_SOLVERS, OPTIMAL, SOLVER_NAMES, Problem, Stop
+from mdpp_opt.ordering.objective import Objective, below, key_of, ties
 from mdpp_opt.ordering.registry import prepared_solver
 
 SKIPPED = "skipped"
-
-AGREEMENT = 1e-6
-"""Relative difference beyond which two lengths count as different."""
 
 
 @dataclass(frozen=True)
@@ -141,39 +139,45 @@ def compare(
     return rows
 
 
-def disagreements(rows: Sequence[CompareRow], rel: float = AGREEMENT) -> list[str]:
+def disagreements(rows: Sequence[CompareRow]) -> list[str]:
     """What is inconsistent among the rows: empty when all is well.
 
-    Two things cannot both be right: two solvers proving different optima (``"optimal"``
-    values differing by more than ``rel``; for the makespan objective also their totals, the
-    tie-break), and any value below a bound some solver proved (a bound above an actual
-    route, or a route "shorter" than a proven optimum).
+    Judged by the one objective rule (:mod:`mdpp_opt.ordering.objective`), as every solver
+    judges its own results. Two things cannot both be right: a solution better than one
+    another solver proved optimal (so two proven optima that differ beyond a tie, for the
+    makespan objective also in the total at tied makespans), and any value below a bound some
+    solver proved beyond a tie (a bound above an actual route, or a route "shorter" than a
+    proven optimum).
     """
     problems = []
-    proven = [r for r in rows if r.status == OPTIMAL and r.value is not None]
+    found = [r for r in rows if r.value is not None and r.length is not None]
 
-    def differ(x: float, y: float) -> bool:
-        return abs(x - y) > rel * max(1.0, abs(x), abs(y))
+    def rule(row: CompareRow) -> Objective:
+        return Objective(row.objective if row.makespan is not None else "total")
 
-    for i, a in enumerate(proven):
-        for b in proven[i + 1 :]:
-            if differ(a.value, b.value):
-                problems.append(
-                    f"{a.solver} and {b.solver} both claim optimal but differ: "
-                    f"{a.value:.6f} vs {b.value:.6f}"
-                )
-            elif a.objective == "makespan" and differ(a.length, b.length):
-                problems.append(
-                    f"{a.solver} and {b.solver} both claim optimal but their totals differ "
-                    f"at the same makespan: {a.length:.6f} vs {b.length:.6f}"
-                )
+    def key(row: CompareRow) -> tuple[float, float]:
+        return key_of(row.makespan, row.length)
+
+    # Two proofs that contradict each other first, then solutions better than a proof.
+    for a, b in [(a, b) for a in found for b in found if a is not b and b.status == OPTIMAL]:
+        if a.status != OPTIMAL or not rule(b).better(key(a), key(b)):
+            continue
+        if a.objective == "makespan" and ties(a.value, b.value):
+            what = f"their totals differ at the same makespan: {a.length:.6f} vs {b.length:.6f}"
+        else:
+            what = f"differ: {a.value:.6f} vs {b.value:.6f}"
+        problems.append(f"{a.solver} and {b.solver} both claim optimal but {what}")
+    for a, b in [(a, b) for a in found for b in found if a is not b and b.status == OPTIMAL]:
+        if a.status != OPTIMAL and rule(b).better(key(a), key(b)):
+            problems.append(
+                f"{a.solver} found a better solution than {b.solver}'s optimum: "
+                f"{a.value:.6f} (total {a.length:.6f}) vs {b.value:.6f} (total {b.length:.6f})"
+            )
     for bound_row in rows:
         if bound_row.lower_bound is None:
             continue
-        for r in rows:
-            if r.value is None:
-                continue
-            if r.value < bound_row.lower_bound - rel * max(1.0, abs(bound_row.lower_bound)):
+        for r in found:
+            if below(r.value, bound_row.lower_bound):
                 problems.append(
                     f"{r.solver} found {r.value:.6f}, below the lower bound "
                     f"{bound_row.lower_bound:.6f} proven by {bound_row.solver}"
@@ -181,13 +185,12 @@ def disagreements(rows: Sequence[CompareRow], rel: float = AGREEMENT) -> list[st
     return problems
 
 
-def exact_solvers_disagree(rows: Sequence[CompareRow], rel: float = AGREEMENT) -> bool:
+def exact_solvers_disagree(rows: Sequence[CompareRow]) -> bool:
     """Whether the rows contradict each other (see :func:`disagreements`)."""
-    return bool(disagreements(rows, rel))
+    return bool(disagreements(rows))
 
 
 __all__ = [
-    "AGREEMENT",
     "EXACT_SOLVERS",
     "SKIPPED",
     "CompareRow",

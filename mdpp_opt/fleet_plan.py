@@ -9,11 +9,8 @@ import numpy as np
 from mdpp_opt.errors import InstanceError
 from mdpp_opt.geometry.distances import DistanceMatrix
 from mdpp_opt.instance import Instance, format_point
-from mdpp_opt.ordering.fleet.objective import (
-    LIMIT_TOLERANCE,
-    check_routes,
-    metric_closure,
-)
+from mdpp_opt.ordering.fleet.objective import check_routes, metric_closure
+from mdpp_opt.ordering.objective import LIMIT_TOLERANCE
 from mdpp_opt.ordering.problem import Problem
 from mdpp_opt.ordering.result import OrderResult
 from mdpp_opt.plan import FleetPlan, build_fleet_plan
@@ -80,7 +77,7 @@ def fleet_plan(
     if result.lower_bound is None:
         from dataclasses import replace
 
-        from mdpp_opt.ordering.fleet.lower_bound import single_task_bound
+        from mdpp_opt.ordering.fleet.objective import single_task_bound
 
         result = replace(result, lower_bound=min(single_task_bound(problem), result.value))
     return build_fleet_plan(

@@ -8,10 +8,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from mdpp_opt.ordering.objective import LIMIT_TOLERANCE, band
 from mdpp_opt.ordering.problem import MAKESPAN, Problem
-
-TIE = 1e-9
-"""Makespans within this relative distance of the least count as equal (as the solvers do)."""
 
 
 def euclidean(points: np.ndarray) -> np.ndarray:
@@ -82,7 +80,9 @@ def brute_force(problem: Problem) -> tuple[tuple[float, ...], tuple[tuple[int, .
             for r in range(m)
         ]
         lengths = [length for length, _ in picked]
-        if any(length > problem.limit(r) * (1 + TIE) for r, length in enumerate(lengths)):
+        if any(
+            length > problem.limit(r) * (1 + LIMIT_TOLERANCE) for r, length in enumerate(lengths)
+        ):
             continue
         found.append((max(lengths), sum(lengths), tuple(route for _, route in picked)))
     if not found:
@@ -91,7 +91,5 @@ def brute_force(problem: Problem) -> tuple[tuple[float, ...], tuple[tuple[int, .
         total, routes = min((f[1], f[2]) for f in found)
         return (total,), routes
     least = min(f[0] for f in found)
-    makespan, total, routes = min(
-        (f for f in found if f[0] <= least * (1 + TIE)), key=lambda f: f[1]
-    )
+    makespan, total, routes = min((f for f in found if f[0] <= band(least)), key=lambda f: f[1])
     return (makespan, total), routes

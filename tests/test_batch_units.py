@@ -268,7 +268,7 @@ def study(lengths: dict[str, dict[str, float | None]]) -> list[StudyRow]:
 ROWS = study(
     {
         "p1": {"a": 10.0, "b": 11.0, "c": None},
-        "p2": {"a": 20.0, "b": 20.0 * (1 + 1e-9), "c": 30.0},  # a and b tie within AGREEMENT
+        "p2": {"a": 20.0, "b": 20.0 * (1 + 1e-9), "c": 30.0},  # a and b tie by the objective rule
         "p3": {"a": 5.0, "b": 4.0, "c": 8.0},
     }
 )

@@ -36,11 +36,16 @@ def test_the_search_uses_only_the_signatures_the_warm_up_compiled() -> None:
 
 
 # A fleet solve in a fresh process with an empty compile cache: the ordering's clock must
-# keep the limit (the compile happens before it starts).
+# keep the limit (the compile happens before it starts), and the search must have compiled
+# nothing beyond what the warm-up did (one signature per entry point).
 PROBE = """
 import json, sys
 from mdpp_opt.cli import main
-sys.exit(main(["solve", sys.argv[1], "--solver", "routing", "--time-limit", "2", "--json", "-q"]))
+code = main(["solve", sys.argv[1], "--solver", "routing", "--time-limit", "2", "-q",
+             "-o", sys.argv[2]])
+from mdpp_opt.ordering.fleet import moves
+print(json.dumps({name: len(getattr(moves, name).signatures) for name in sys.argv[3:]}))
+sys.exit(code)
 """
 
 
@@ -54,11 +59,14 @@ def test_first_search_on_an_empty_compile_cache_keeps_its_limit(tmp_path: Path) 
     }
     path = tmp_path / "fleet.json"
     path.write_text(json.dumps(instance))
+    plan = tmp_path / "plan.json"
     root = str(Path(__file__).parents[1])
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba-cache"), "PYTHONPATH": root}
     done = subprocess.run(
-        [sys.executable, "-c", PROBE, str(path)],
+        [sys.executable, "-c", PROBE, str(path), str(plan), *ENTRY_POINTS],
         capture_output=True, text=True, env=env, check=True, timeout=600,
     )  # fmt: skip
-    timings = json.loads(done.stdout)["timings"]
-    assert timings["ordering"] < 2.0 + 1.5, timings
+    compiled = json.loads(done.stdout.strip().splitlines()[-1])
+    assert set(compiled.values()) == {1}, compiled  # the old warm-up's types: 2 for some
+    timings = json.loads(plan.read_text())["timings"]
+    assert timings["ordering"] < 2.0 + 1.0, timings

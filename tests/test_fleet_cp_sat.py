@@ -19,16 +19,17 @@ from mdpp_opt.ordering.fleet.cp_sat import (
     arc_bound,
     canonical,
     fleet_cp_sat,
-    greedy_routes,
     interchangeable_classes,
 )
 from mdpp_opt.ordering.fleet.objective import (
     InfeasibleLimits,
     check_routes,
     fleet_result,
+    greedy_routes,
     metric_closure,
-    simple_lower_bound,
+    single_task_bound,
 )
+from mdpp_opt.ordering.objective import Objective
 
 TOLERANCE = 1e-9  # the limits' relative slack, restated here so the reference stays independent
 
@@ -66,7 +67,7 @@ def brute_force(
                 else:
                     table[subset] = shortest
         best_route.append(table)
-    best = None
+    found = []
     for owner in itertools.product(range(m), repeat=len(tasks)):
         chosen = [
             best_route[r][tuple(t for t, o in zip(tasks, owner, strict=True) if o == r)]
@@ -75,10 +76,13 @@ def brute_force(
         if any(c is None for c in chosen):
             continue
         lengths = [c[0] for c in chosen]
-        key = (max(lengths), sum(lengths)) if objective == "makespan" else (sum(lengths),)
-        if best is None or key < best[0]:
-            best = (key, tuple(c[1] for c in chosen))
-    return best
+        found.append(((max(lengths), sum(lengths)), tuple(c[1] for c in chosen)))
+    if not found:
+        return None
+    # The optimum as the objective rule defines it (the least total among the makespans that
+    # tie with the least one).
+    key, routes = found[Objective(objective).best([k for k, _ in found])]
+    return (key if objective == "makespan" else (key[1],)), routes
 
 
 def fleet_instance(
@@ -221,7 +225,7 @@ def test_tens_of_tasks_give_valid_routes_and_a_bound_below(objective: str, one_d
     assert_valid(problem, result.routes)
     assert result.status in (OPTIMAL, FEASIBLE)
     # At least the simple bound however little CP-SAT's LP got done in a short, shared run.
-    assert simple_lower_bound(problem) <= result.lower_bound <= result.value
+    assert single_task_bound(problem) <= result.lower_bound <= result.value
     assert incumbent.best is not None and incumbent.best.key == result.key
     greedy = greedy_routes(problem, allowed_tasks(problem))
     assert greedy is not None  # CP-SAT starts from the greedy insertion and never ends worse
@@ -332,7 +336,7 @@ def test_the_bound_sees_copies_of_one_depot_at_distance_zero() -> None:
     cost, starts, ends = fleet_instance(111, 1, 2, closed=(False, False), one_depot=True)
     problem = Problem(cost, starts, ends, objective="total")
     expected = brute_force(cost, starts, ends, "total", None)[0][0]
-    assert simple_lower_bound(problem) <= expected
+    assert single_task_bound(problem) <= expected
     result = fleet_cp_sat(problem, Stop.within(10))
     assert result.status == OPTIMAL
     assert result.lower_bound <= expected

@@ -13,8 +13,13 @@ from hypothesis import strategies as st
 import mdpp_opt.ordering.fleet.enumeration as enumeration
 import mdpp_opt.ordering.fleet.subsets as subsets
 from mdpp_opt.errors import SolverError
-from mdpp_opt.ordering.fleet.enumeration import candidate_count, enumerate_fleet, greedy_fleet
-from mdpp_opt.ordering.fleet.objective import InfeasibleLimits, check_routes, route_lengths
+from mdpp_opt.ordering.fleet.enumeration import candidate_count, enumerate_fleet
+from mdpp_opt.ordering.fleet.objective import (
+    InfeasibleLimits,
+    check_routes,
+    greedy_routes,
+    route_lengths,
+)
 from mdpp_opt.ordering.fleet.subsets import subset_dp
 from mdpp_opt.ordering.held_karp import held_karp
 from mdpp_opt.ordering.problem import MAKESPAN, OBJECTIVES, TOTAL, Problem
@@ -259,7 +264,7 @@ def test_enumeration_stopped_midway_keeps_its_best() -> None:
 
 def test_greedy_routes_are_valid_and_respect_limits() -> None:
     problem = random_problem(12, 7, (True, False, True), max_lengths=(250.0, 250.0, 250.0))
-    routes = greedy_fleet(problem)
+    routes = greedy_routes(problem)
     assert routes is not None
     check_routes(problem, routes, "greedy")
-    assert greedy_fleet(random_problem(12, 7, (True, False, True), max_lengths=(1.0,) * 3)) is None
+    assert greedy_routes(random_problem(12, 7, (True, False, True), max_lengths=(1.0,) * 3)) is None

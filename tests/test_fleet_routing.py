@@ -25,13 +25,37 @@ from mdpp_opt.ordering.fleet.lower_bound import (
 from mdpp_opt.ordering.fleet.objective import (
     InfeasibleLimits,
     check_routes,
+    metric_closure,
+    reach,
     route_lengths,
-    score,
-    simple_lower_bound,
     within_limits,
 )
 from mdpp_opt.ordering.fleet.routing import _capacity, fleet_routing
-from mdpp_opt.ordering.problem import ROUTING_RESOLUTION
+from mdpp_opt.ordering.objective import LIMIT_TOLERANCE
+from mdpp_opt.ordering.problem import MAKESPAN, ROUTING_RESOLUTION
+
+
+def score(problem: Problem, lengths) -> tuple[float, ...]:
+    """``(longest, total)`` or ``(total,)``, compared exactly (lexicographically): a move that
+    the rule accepts never raises it."""
+    total = float(np.sum(lengths))
+    return (float(np.max(lengths)), total) if problem.objective == MAKESPAN else (total,)
+
+
+def closure_bound(problem: Problem) -> float:
+    """The single-task bound computed another way, over the whole metric closure."""
+    closure = metric_closure(problem)
+    direct = closure[list(problem.starts), list(problem.ends)]
+    if problem.objective != MAKESPAN:
+        return float(direct.sum())
+    bound = float(direct.max(initial=0.0))
+    if len(problem.tasks):
+        r = reach(problem, closure)
+        limits = np.array([problem.limit(k) for k in range(problem.route_count)])
+        r = np.where(r <= limits[:, None] * (1 + LIMIT_TOLERANCE), r, np.inf)
+        bound = max(bound, float(r.min(axis=0).max()))
+    return bound
+
 
 # Rounds of the search (and OR-Tools solutions) that small cases need to reach the optimum;
 # bounding the search by them, not by time, makes the outcome independent of the load.
@@ -241,9 +265,9 @@ def test_bound_never_exceeds_the_optimum(problem: Problem) -> None:
     optimum = brute_force(problem)
     bound = fleet_lower_bound(problem, Stop.within(5))
     assert 0.0 <= bound <= optimum[0] + 1e-9
-    # The single-task part is the shared simple bound, from 2m shortest-path runs.
-    assert single_task_bound(problem) == pytest.approx(simple_lower_bound(problem), rel=1e-12)
-    assert bound >= simple_lower_bound(problem) - 1e-12
+    # The single-task bound (2m shortest-path runs) equals the same over the whole closure.
+    assert single_task_bound(problem) == pytest.approx(closure_bound(problem), rel=1e-12)
+    assert bound >= closure_bound(problem) - 1e-12
 
 
 def test_single_task_bound_keeps_zero_cost_arcs() -> None:
@@ -255,7 +279,7 @@ def test_single_task_bound_keeps_zero_cost_arcs() -> None:
     problem = Problem(cost, (0, 1), (0, 1))
     optimum = brute_force(problem)
     assert single_task_bound(problem) <= optimum[0] + 1e-12
-    assert simple_lower_bound(problem) <= optimum[0] + 1e-12
+    assert closure_bound(problem) <= optimum[0] + 1e-12
     assert fleet_lower_bound(problem) <= optimum[0] + 1e-9
 
 
@@ -282,7 +306,7 @@ def test_total_bound_is_close_on_a_larger_case() -> None:
     # The chained Held-Karp bound is a few percent below the plan (the simple bound, every
     # robot's own start-to-end distance, is far below it).
     assert 0.9 * result.length <= result.lower_bound <= result.length
-    assert simple_lower_bound(problem) < 0.5 * result.lower_bound
+    assert single_task_bound(problem) < 0.5 * result.lower_bound
 
 
 def test_single_robot_without_limit_is_the_single_route_solver() -> None:

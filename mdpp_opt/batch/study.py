@@ -28,8 +28,8 @@ which some solver found a route, solver :math:`s` and instance :math:`p` with le
 the share of instances on which :math:`s` is within a factor :math:`\\tau` of the best.
 :math:`\\rho_s(1)` is the share on which it is (one of) the best; :math:`\\lim \\rho_s` the
 share it solved at all. When the best length is 0 (no tasks, every terminal on one point)
-:math:`r = 1` for the solvers that found 0 too. Two lengths within a relative
-:data:`~mdpp_opt.compare.AGREEMENT` count as equal (the same tour summed in another order).
+:math:`r = 1` for the solvers that found 0 too. Two lengths that tie by the one objective
+rule (:func:`mdpp_opt.ordering.objective.ties`) count as equal.
 """
 
 from __future__ import annotations
@@ -42,7 +42,8 @@ from dataclasses import asdict, dataclass, fields
 from typing import Any
 
 from mdpp_opt.batch.summary import ERROR, csv_field
-from mdpp_opt.compare import AGREEMENT, SKIPPED
+from mdpp_opt.compare import SKIPPED
+from mdpp_opt.ordering.objective import below
 
 STUDY_COLUMNS = ("instance", "solver", "length", "status", "bound", "seconds", "note")
 CSV_FILE = "compare.csv"
@@ -142,7 +143,7 @@ def ratios(rows: Sequence[StudyRow]) -> dict[str, dict[str, float]]:
 def _ratio(length: float | None, best: float) -> float:
     if length is None:
         return math.inf
-    if length <= best + AGREEMENT * max(1.0, abs(best)):
+    if not below(best, length):
         return 1.0
     return length / best if best > 0 else math.inf
 

@@ -10,6 +10,7 @@ from ortools.sat.python import cp_model
 from mdpp_opt.errors import SolverError
 from mdpp_opt.ordering.circuit import Circuit, arcs_allowed, circuit_model, solve_circuit
 from mdpp_opt.ordering.lower_bound import bound_time, lower_bound
+from mdpp_opt.ordering.objective import proves
 from mdpp_opt.ordering.problem import CP_SAT_RESOLUTION, Problem
 from mdpp_opt.ordering.result import (
     FEASIBLE,
@@ -150,5 +151,6 @@ def cp_sat(
     bound = min(length, max(held_karp_bound, cp_bound))
     if upper < length:  # CP-SAT stopped before even matching its hint
         return offered(OrderResult.single(hint, upper, FEASIBLE, bound), incumbent)
-    proven = OPTIMAL if status == cp_model.OPTIMAL else FEASIBLE
+    # "optimal" by the one objective rule: the bound, through the rounding, meets the length.
+    proven = OPTIMAL if proves(length, max(held_karp_bound, cp_bound)) else FEASIBLE
     return offered(OrderResult.single(route, length, proven, bound), incumbent)

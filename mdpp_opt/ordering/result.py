@@ -6,6 +6,8 @@ import threading
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+from mdpp_opt.ordering.objective import Objective, key_of
+
 if TYPE_CHECKING:
     from mdpp_opt.ordering.problem import Problem
 
@@ -58,22 +60,17 @@ class OrderResult:
         return self.length
 
     def better_than(self, other: OrderResult) -> bool:
-        """Whether this result is better than ``other``: a shorter length, or for the
-        makespan a shorter makespan and, where the makespans tie up to ``1e-9`` relative (the
-        same arcs summed in another order), the shorter total."""
-        if (
-            self.objective == "makespan"
-            and self.makespan is not None
-            and other.makespan is not None
-        ):
-            tie = 1e-9 * max(abs(self.makespan), abs(other.makespan))
-            if abs(self.makespan - other.makespan) > tie:
-                return self.makespan < other.makespan
-        return self.length < other.length
+        """Whether this result is better than ``other`` by the one objective rule
+        (:meth:`mdpp_opt.ordering.objective.Objective.better`: for the makespan a shorter
+        makespan beyond a tie, or tied makespans and a shorter total; else a shorter length,
+        beyond a tie)."""
+        rule = Objective(self.objective if self.makespan is not None else "total")
+        return rule.better(key_of(self.makespan, self.length), key_of(other.makespan, other.length))
 
     @property
     def key(self) -> tuple[float, ...]:
-        """What "shorter" means for this result: ``(makespan, total)`` or ``(total,)``."""
+        """The values the objective looks at: ``(makespan, total)`` or ``(total,)`` (data for
+        reports and tests; comparisons go through :meth:`better_than`)."""
         if self.objective == "makespan" and self.makespan is not None:
             return (self.makespan, self.length)
         return (self.length,)

@@ -22,6 +22,7 @@ from mdpp_opt.errors import SolverError
 from mdpp_opt.ordering import polish_kernel
 from mdpp_opt.ordering.closed_tour import as_closed, as_open, opened
 from mdpp_opt.ordering.lower_bound import bound_time, lower_bound
+from mdpp_opt.ordering.objective import proves
 from mdpp_opt.ordering.portfolio import polish_portfolio
 from mdpp_opt.ordering.problem import ROUTING_RESOLUTION, Problem
 from mdpp_opt.ordering.result import (
@@ -177,7 +178,7 @@ def routing(
     if bound and not stop.requested:  # after a stop request the caller wants the route now
         bound_stop = stop.until(time.monotonic() + bound_seconds)
         lower = min(length, lower_bound(problem, bound_stop.limited(None), upper=length))
-    proven = lower is not None and length - lower <= 1e-9 * max(1.0, abs(length))
+    proven = proves(length, lower)
     status = OPTIMAL if proven else FEASIBLE
     return offered(OrderResult.single(sequence, length, status, lower), incumbent)
 

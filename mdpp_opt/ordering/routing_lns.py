@@ -21,6 +21,7 @@ import numpy as np
 from ortools.constraint_solver import pywrapcp, routing_enums_pb2
 
 from mdpp_opt.ordering.candidates import nearest
+from mdpp_opt.ordering.objective import below
 from mdpp_opt.ordering.problem import ROUTING_RESOLUTION, Problem
 from mdpp_opt.ordering.result import Route
 from mdpp_opt.ordering.stop import Stop
@@ -240,7 +241,7 @@ def improve_by_regions(
         if candidate is None:
             continue
         length = float(matrix[candidate[:-1], candidate[1:]].sum())
-        if length < current - 1e-9 * max(1.0, current):
+        if below(length, current):
             route, current = candidate, length
             position[route] = np.arange(k)
             if on_improvement is not None:

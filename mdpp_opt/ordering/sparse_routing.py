@@ -23,6 +23,7 @@ from dataclasses import replace
 
 from mdpp_opt.ordering import polish_kernel
 from mdpp_opt.ordering.greedy import greedy_route
+from mdpp_opt.ordering.objective import proves
 from mdpp_opt.ordering.polish import polish
 from mdpp_opt.ordering.portfolio import polish_lanes
 from mdpp_opt.ordering.result import (
@@ -166,7 +167,7 @@ def sparse_routing(
         bound_stop = stop.until(time.monotonic() + bound_seconds).limited(None)
         lower.append(_bound(problem, bound_stop, length))
     best_bound = min(length, lower[0]) if lower else None
-    proven = best_bound is not None and length - best_bound <= 1e-9 * max(1.0, abs(length))
+    proven = proves(length, best_bound)
     status = OPTIMAL if proven else FEASIBLE
     result = replace(OrderResult.single(route, length, status, best_bound), solver="routing")
     return offered(result, incumbent)

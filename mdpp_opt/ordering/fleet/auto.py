@@ -142,7 +142,7 @@ def _routing_then_proof(
         return replace(routed, solver="routing")
     proved = fleet_cp_sat(problem, stop, seed=seed, incumbent=incumbent, hint=routed.routes)
     bound = max(b for b in (routed.lower_bound, proved.lower_bound, 0.0) if b is not None)
-    if proved.status == OPTIMAL or proved.key <= routed.key:
+    if proved.status == OPTIMAL or not routed.better_than(proved):
         return replace(
             proved,
             lower_bound=bound if proved.status != OPTIMAL else proved.lower_bound,

@@ -38,9 +38,13 @@ Constraints:
    ``(1 - z^b_t) => OR_{u < t} (1 - z^a_u)`` for consecutive ``a, b`` of a class say exactly
    that, and cut no objective value. The hint is sorted the same way.
 
-Objective: ``total``: ``min sum_r L_r``. ``makespan`` (lexicographic ``(max, sum)``): phase 1
-``min M``; phase 2 adds ``M <= M*`` (phase 1's best, proven or not) and ``min sum_r L_r``,
-hinted with phase 1's solution. ``"optimal"`` only when both phases are proven.
+Objective: ``total``: ``min sum_r L_r``. ``makespan`` (lexicographic ``(max, sum)`` by the one
+objective rule, :mod:`mdpp_opt.ordering.objective`): phase 1 ``min M``; phase 2 adds
+``M <= C`` and ``min sum_r L_r``, hinted with phase 1's solution. ``C`` is *not* phase 1's
+integer optimum: a plan whose float makespan ties with the best may round to more units, and
+capping it out let phase 2 call a plan optimal that another beat on both makespan and total.
+``C`` admits every plan of float makespan up to ``band(band(m_1))`` (``m_1`` the best float
+makespan after phase 1), plus the rounding.
 
 Scaling. One arc's rounding moves it by at most half a unit, so a route of ``a`` arcs moves by
 at most ``a / 2`` units; a route has at most ``n + 1`` arcs, all routes together ``n + m``.
@@ -61,8 +65,15 @@ that and the a-priori bound ``P``, which holds however little CP-SAT's LP has do
 of :func:`~mdpp_opt.ordering.fleet.objective.simple_lower_bound` and :func:`arc_bound` (every
 task has one arc in and one out, each at least its shortest such distance in ``d``: the total
 is at least either sum, the makespan at least that over ``m``). The same allowance makes the
-cut in 5 valid. As for one route, "optimal" means optimal for the integer costs, which agrees
-with the float optimum to ``(n + m) / (2 scale)``, below ``1e-8`` relative for tens of tasks.
+cut in 5 valid.
+
+Proofs. ``"optimal"`` is claimed only when no plan is better than the returned one by the
+objective rule, through the rounding: its value is not below the float bound above beyond a
+tie (:func:`~mdpp_opt.ordering.objective.proves`), and for the makespan of several robots
+also every plan that ties with its makespan lies within phase 2's cap (``band(m) <=
+(C - (n + 1) / 2) / scale``) and its total is not above phase 2's bound
+``(B_2 - (n + m) / 2) / scale`` beyond a tie. Integer costs are exact. Otherwise the plan
+is ``"feasible"`` with the bound.
 
 See ``models/fleet.md``.
 """
@@ -79,18 +90,19 @@ from ortools.sat.python import cp_model
 
 from mdpp_opt.errors import SolverError
 from mdpp_opt.ordering.fleet.objective import (
-    LIMIT_TOLERANCE,
     InfeasibleLimits,
     fits,
     fleet_result,
+    greedy_routes,
     metric_closure,
     reach,
     route_lengths,
-    simple_lower_bound,
+    single_task_bound,
     trivial_fleet_result,
     unreachable_tasks,
     within_limits,
 )
+from mdpp_opt.ordering.objective import LIMIT_TOLERANCE, band, proves
 from mdpp_opt.ordering.problem import CP_SAT_RESOLUTION, MAKESPAN, Problem
 from mdpp_opt.ordering.result import FEASIBLE, OPTIMAL, Incumbent, OrderResult, Route, offered
 from mdpp_opt.ordering.stop import Stop
@@ -324,16 +336,16 @@ def fleet_cp_sat(
     start_hint = hint if hint is not None else greedy_routes(problem, allowed, closure)
     if start_hint is not None:
         start_hint = canonical(problem, start_hint, classes)
-    simple = max(simple_lower_bound(problem), arc_bound(problem, closure))
+    simple = max(single_task_bound(problem), arc_bound(problem, closure))
     best = Incumbent()  # float-feasible solutions of this call only
     if start_hint is not None:
         _keep(problem, start_hint, best, incumbent)
 
     built = _build(problem, units, closure, allowed, classes, simple, start_hint, stop)
-    proven, bound_units = False, -math.inf
+    proof = _Proof()
     if built is not None:
         try:
-            proven, bound_units = _search(problem, built, best, incumbent, stop, seed, num_workers)
+            proof = _search(problem, built, units, best, incumbent, stop, seed, num_workers)
         except _ProvenInfeasibleError:
             if best.best is None:
                 raise InfeasibleLimits(
@@ -341,17 +353,66 @@ def fleet_cp_sat(
                     "(proven by cp-sat)"
                 ) from None
             # A float-feasible hint contradicts the relaxation: keep the hint, prove nothing.
-            proven = False
+            proof = _Proof()
     if best.best is None:
         raise InfeasibleLimits(
             "no routes within every max_length were found before the stop "
             "(cp-sat found none; none is proven to exist or not)"
         )
+    found = best.best
     n, m = len(problem.tasks), problem.route_count
     error = units.route_error(n + 1 if problem.objective == MAKESPAN else n + m)
-    bound = max(simple, units.to_length(bound_units - error))
-    result = fleet_result(problem, best.best.routes, OPTIMAL if proven else FEASIBLE, bound)
+    bound = max(simple, units.to_length(proof.bound - error))
+    proven = _certified(problem, found, units, proof, bound)
+    result = fleet_result(problem, found.routes, OPTIMAL if proven else FEASIBLE, bound)
     return offered(result, incumbent)
+
+
+@dataclass(frozen=True)
+class _Proof:
+    """What the search proved, in integer units.
+
+    Attributes
+    ----------
+    bound
+        CP-SAT's bound on the first (or only) objective: every model solution, hence (a
+        relaxation) every float-feasible plan, has at least this integer value.
+    first
+        Whether CP-SAT proved that objective optimal (for the model; the certificate of the
+        float plan is :func:`_certified`).
+    total_bound
+        Phase 2 (makespan with several robots): CP-SAT's bound on the integer total of the
+        plans of integer makespan at most ``cap`` (``None`` when phase 2 did not run).
+    cap
+        Phase 2's integer makespan cap.
+    """
+
+    bound: float = -math.inf
+    first: bool = False
+    total_bound: float | None = None
+    cap: float = -math.inf
+
+
+def _certified(
+    problem: Problem, found: OrderResult, units: _Units, proof: _Proof, bound: float
+) -> bool:
+    """Whether no plan is better than ``found`` by the objective rule, as the proof shows it
+    through the rounding of the integer units (module Notes, Proofs).
+
+    ``bound`` (float) bounds the objective's value of every plan. For the makespan of several
+    robots also: every plan whose makespan ties with ``found``'s is one of phase 2's (its
+    integer makespan is within the cap), whose integer total is at least ``total_bound``.
+    """
+    if not proves(found.value, bound):
+        return False
+    if problem.objective != MAKESPAN or problem.route_count == 1:
+        return True
+    if proof.total_bound is None:
+        return False
+    n, m = len(problem.tasks), problem.route_count
+    if _limit_units(units, band(found.makespan), n, 0.0) > proof.cap:
+        return False  # a plan that ties with found's makespan may lie beyond phase 2's cap
+    return proves(found.length, units.to_length(proof.total_bound - units.route_error(n + m)))
 
 
 def arc_bound(problem: Problem, closure: np.ndarray) -> float:
@@ -440,44 +501,6 @@ def canonical(
         for r, seq in zip(group, inner, strict=True):
             routes[r] = (problem.starts[r], *seq, problem.ends[r])
     return tuple(routes)
-
-
-def greedy_routes(
-    problem: Problem, allowed: list[np.ndarray], closure: np.ndarray | None = None
-) -> tuple[Route, ...] | None:
-    """Cheapest insertion within the limits, or ``None`` when some task fits nowhere.
-
-    The tasks go in farthest first (by their nearest robot's ``start -> task -> end``), each
-    where it makes the shortest route (makespan) or adds the least (total).
-    """
-    cost = problem.cost
-    m = problem.route_count
-    sequences = [[s, e] for s, e in zip(problem.starts, problem.ends, strict=True)]
-    lengths = [float(cost[s, e]) for s, e in zip(problem.starts, problem.ends, strict=True)]
-    able = [set(map(int, tasks)) for tasks in allowed]
-    far = reach(problem, closure).min(axis=0)
-    makespan = problem.objective == MAKESPAN
-    for index in np.argsort(-far, kind="stable"):
-        task = int(problem.tasks[index])
-        choice: tuple[float, float, int, int] | None = None
-        for r in range(m):
-            if task not in able[r]:
-                continue
-            seq = np.asarray(sequences[r])
-            delta = cost[seq[:-1], task] + cost[task, seq[1:]] - cost[seq[:-1], seq[1:]]
-            p = int(np.argmin(delta))
-            new = lengths[r] + float(delta[p])
-            if not fits(problem, r, new):
-                continue
-            key = (new if makespan else float(delta[p]), float(delta[p]), r, p)
-            if choice is None or key < choice:
-                choice = key
-        if choice is None:
-            return None
-        _, added, r, p = choice
-        sequences[r].insert(p + 1, task)
-        lengths[r] += added
-    return tuple(tuple(seq) for seq in sequences)
 
 
 def _build(
@@ -578,11 +601,12 @@ def _build(
     return None if stop.expired() else built
 
 
-def _limit_units(units: _Units, limit: float, n: int) -> float:
-    """``U_r`` of the module Notes: every route within ``limit`` in floats is within it."""
+def _limit_units(units: _Units, limit: float, n: int, slack: float = LIMIT_TOLERANCE) -> float:
+    """``U_r`` of the module Notes: every route within ``limit (1 + slack)`` in floats is
+    within it (phase 2's makespan cap too, with no slack)."""
     if math.isinf(limit):
         return math.inf
-    scaled = units.to_units(limit * (1 + LIMIT_TOLERANCE))
+    scaled = units.to_units(limit * (1 + slack))
     if units.exact:
         return math.floor(scaled)
     return math.floor(scaled * (1 + 1e-12) + units.route_error(n + 1)) + 1
@@ -591,13 +615,21 @@ def _limit_units(units: _Units, limit: float, n: int) -> float:
 def _search(
     problem: Problem,
     built: _Model,
+    units: _Units,
     best: Incumbent,
     incumbent: Incumbent | None,
     stop: Stop,
     seed: int,
     workers: int,
-) -> tuple[bool, float]:
-    """Both phases: whether the result is proven, and CP-SAT's bound on the objective.
+) -> _Proof:
+    """Both phases; what they proved (:class:`_Proof`).
+
+    Phase 2's cap is not phase 1's integer makespan: a plan whose float makespan ties with the
+    best one may round to more units (a route of ``a`` arcs moves by up to ``a / 2``), and
+    capping it out let phase 2 call a plan optimal that another beat on both makespan and
+    total. The cap admits every plan whose float makespan is within two tie bands
+    (:func:`~mdpp_opt.ordering.objective.band`) of the best float makespan so far, plus the
+    rounding.
 
     Raises
     ------
@@ -614,30 +646,23 @@ def _search(
         raise SolverError(f"cp-sat built an invalid fleet model: {built.model.validate()}")
     bound = solver.best_objective_bound
     if status not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
-        return False, bound
+        return _Proof(bound)
     _keep(problem, built.routes(solver.boolean_value), best, incumbent)
     proven = status == cp_model.OPTIMAL
-    if not two_phases:
-        return proven and _keeps_limits(problem, built, solver), bound
-    if stop.expired():  # the makespan may be proven, the total under it is not
-        return False, bound
-    # Phase 2: the total among the routes no longer than phase 1's best makespan.
+    if not two_phases or best.best is None or stop.expired():
+        return _Proof(bound, proven)
+    # Phase 2: the least total among the plans whose makespan may tie with the best one.
+    cap = _limit_units(units, band(band(best.best.makespan)), len(problem.tasks), 0.0)
+    cap = max(cap, int(solver.value(built.makespan)))
     model = built.model
-    model.add(built.makespan <= solver.value(built.makespan))
+    model.add(built.makespan <= cap)
     model.minimize(sum(built.lengths))
     built.hint([solver.value(var) for var in built.variables()])
     status2, solver2 = _solve(model, stop, seed, workers, recorder)
     if status2 not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
-        return False, bound
+        return _Proof(bound, proven, cap=cap)
     _keep(problem, built.routes(solver2.boolean_value), best, incumbent)
-    proven = proven and status2 == cp_model.OPTIMAL
-    return proven and _keeps_limits(problem, built, solver2), bound
-
-
-def _keeps_limits(problem: Problem, built: _Model, solver: cp_model.CpSolver) -> bool:
-    """Whether the solver's last solution keeps the float limits (it was then kept as the best
-    so far); a relaxed optimum beyond a float limit proves nothing."""
-    return within_limits(problem, route_lengths(problem, built.routes(solver.boolean_value)))
+    return _Proof(bound, proven, solver2.best_objective_bound, cap)
 
 
 def _solve(

@@ -22,10 +22,10 @@ infeasible). A candidate's routes have lengths ``\\ell_r(c_r, c_{r+1})``; the an
 candidate with the smallest key: ``(max_r, sum_r)`` lexicographically for the makespan,
 ``sum_r`` for the total.
 
-Makespans within a relative :data:`~mdpp_opt.ordering.fleet.objective.LIMIT_TOLERANCE` of the
-smallest count as equal (the same length summed in another order differs by a few ulps):
-the answer has the least total among the candidates of makespan at most ``M (1 + tol)``, ``M``
-the least makespan, as the subset DP (:mod:`~mdpp_opt.ordering.fleet.subsets`) computes it.
+Makespans that tie with the smallest by the one objective rule
+(:mod:`mdpp_opt.ordering.objective`) count as equal: the answer has the least total among the
+candidates of makespan at most ``band(M)``, ``M`` the least makespan, as the subset DP
+(:mod:`~mdpp_opt.ordering.fleet.subsets`) computes it.
 Scanning in blocks, the search keeps the Pareto front of (makespan, total) within that band
 of the least makespan so far, so a later, smaller makespan cannot drop a candidate it needs.
 
@@ -45,13 +45,13 @@ import numpy as np
 
 from mdpp_opt.errors import SolverError
 from mdpp_opt.ordering.fleet.objective import (
-    LIMIT_TOLERANCE,
     InfeasibleLimits,
     fleet_result,
-    score,
-    simple_lower_bound,
+    greedy_routes,
+    single_task_bound,
     trivial_fleet_result,
 )
+from mdpp_opt.ordering.objective import LIMIT_TOLERANCE, band
 from mdpp_opt.ordering.problem import MAKESPAN, Problem
 from mdpp_opt.ordering.result import FEASIBLE, OPTIMAL, Incumbent, OrderResult, offered
 from mdpp_opt.ordering.stop import Stop
@@ -81,52 +81,6 @@ def _count_text(t: int, m: int) -> str:
     return f"about {10 ** (exponent % 1):.1f}e{int(exponent)}"
 
 
-def greedy_fleet(problem: Problem) -> tuple[tuple[int, ...], ...] | None:
-    """Routes by cheapest insertion within the limits, or ``None`` when it gets stuck.
-
-    Each step inserts, over every unrouted task, robot and position, the one that gives the
-    smallest key (:func:`~mdpp_opt.ordering.fleet.objective.score`) among the insertions
-    that keep the route within its limit. The answer of an exact search stopped before it
-    found routes of its own; ``None`` when some task fits nowhere (feasible routes may still
-    exist).
-    """
-    cost = problem.cost
-    m = problem.route_count
-    routes = [[s, e] for s, e in zip(problem.starts, problem.ends, strict=True)]
-    lengths = np.array([cost[s, e] for s, e in zip(problem.starts, problem.ends, strict=True)])
-    limits = np.array([problem.limit(r) for r in range(m)]) * (1 + LIMIT_TOLERANCE)
-    if np.any(lengths > limits):
-        return None
-    remaining = [int(t) for t in problem.tasks]
-    while remaining:
-        best: tuple[tuple[float, ...], int, int, int] | None = None
-        for task in remaining:
-            for r in range(m):
-                here = np.asarray(routes[r])
-                delta = cost[here[:-1], task] + cost[task, here[1:]] - cost[here[:-1], here[1:]]
-                grown = lengths[r] + delta
-                allowed = np.flatnonzero(grown <= limits[r])
-                if not len(allowed):
-                    continue
-                position = int(allowed[np.argmin(delta[allowed])])
-                trial = lengths.copy()
-                trial[r] = grown[position]
-                key = score(problem, trial)
-                if best is None or key < best[0]:
-                    best = (key, task, r, position)
-        if best is None:
-            return None
-        _, task, r, position = best
-        routes[r].insert(position + 1, task)
-        lengths[r] += (
-            cost[routes[r][position], task]
-            + cost[task, routes[r][position + 2]]
-            - cost[routes[r][position], routes[r][position + 2]]
-        )
-        remaining.remove(task)
-    return tuple(tuple(route) for route in routes)
-
-
 def stopped_result(
     problem: Problem,
     routes: Sequence[Sequence[int]] | None,
@@ -134,8 +88,8 @@ def stopped_result(
     lower_bound: float | None = None,
 ) -> OrderResult:
     """The ``"feasible"`` answer of an exact search that stopped early: ``routes`` when it had
-    some, else :func:`greedy_fleet`'s, bounded by the simple lower bound (or ``lower_bound``,
-    a bound the search proved, when larger).
+    some, else :func:`~mdpp_opt.ordering.fleet.objective.greedy_routes`'s, bounded by the
+    single-task bound (or ``lower_bound``, a bound the search proved, when larger).
 
     Raises
     ------
@@ -143,10 +97,10 @@ def stopped_result(
         If neither has routes within the limits.
     """
     if routes is None:
-        routes = greedy_fleet(problem)
+        routes = greedy_routes(problem)
     if routes is None:
         raise InfeasibleLimits(f"{name} stopped before it found routes within max_length")
-    bound = simple_lower_bound(problem)
+    bound = single_task_bound(problem)
     if lower_bound is not None:
         bound = max(bound, lower_bound)
     return fleet_result(problem, routes, FEASIBLE, lower_bound=bound)
@@ -223,7 +177,8 @@ def enumerate_fleet(
     stop
         Deadline (none by default) and stop requests, polled before every block of
         candidates: either ends the search with the best routes so far as ``"feasible"``
-        (the greedy routes of :func:`greedy_fleet` if no block was scored yet).
+        (the greedy routes of :func:`~mdpp_opt.ordering.fleet.objective.greedy_routes` if
+        no block was scored yet).
     seed
         Ignored: the method is deterministic.
     incumbent
@@ -284,15 +239,15 @@ def enumerate_fleet(
             totals = lengths.sum(axis=2).ravel()
             makespans = lengths.max(axis=2).ravel() if makespan_objective else totals
             block_least = float(makespans.min())
-            if block_least == math.inf or block_least > least * (1 + LIMIT_TOLERANCE):
+            if block_least == math.inf or block_least > band(least):
                 continue
             least = min(least, block_least)
-            band = np.flatnonzero(makespans <= least * (1 + LIMIT_TOLERANCE))
+            tied = np.flatnonzero(makespans <= band(least))
             if makespan_objective:
-                band = band[_front(makespans[band], totals[band])]
+                tied = tied[_front(makespans[tied], totals[tied])]
             else:
-                band = band[[int(np.argmin(totals[band]))]]
-            for index in band:
+                tied = tied[[int(np.argmin(totals[tied]))]]
+            for index in tied:
                 n, k = divmod(int(index), len(part))
                 row, cut = perms[n], part[k]
                 routes = tuple(
@@ -300,7 +255,7 @@ def enumerate_fleet(
                     for r in range(m)
                 )
                 kept.append((float(makespans[index]), float(totals[index]), routes))
-            kept = [entry for entry in kept if entry[0] <= least * (1 + LIMIT_TOLERANCE)]
+            kept = [entry for entry in kept if entry[0] <= band(least)]
             front = _front(np.array([e[0] for e in kept]), np.array([e[1] for e in kept]))
             kept = [kept[i] for i in front]
         if stopped:

@@ -26,20 +26,19 @@ optimisation of the 1-tree bound, valid at every iterate) is then a lower bound 
 It needs no triangle inequality: it bounds cycles over the given edge costs.
 
 **Makespan.** The longest route is at least the mean route, so at least ``total bound / m``;
-and it is at least the single-task bound of
-:func:`~mdpp_opt.ordering.fleet.objective.simple_lower_bound` (some robot does each task:
-``max_i min_r D(s_r, i) + D(i, e_r)`` over the robots whose limit allows it, and
-``max_r D(s_r, e_r)``, with ``D`` the shortest-path distance over the costs), computed by
-:func:`single_task_bound` from shortest paths out of the starts and into the ends only (``2m``
-Dijkstra runs instead of the whole closure, which takes seconds at 1,000 nodes). The bound is
-the larger of the two; for the total, the single-task bound ``sum_r D(s_r, e_r)`` joins too.
+and it is at least the single-task bound
+(:func:`~mdpp_opt.ordering.fleet.objective.single_task_bound`, shared by every fleet solver:
+some robot does each task, ``max_i min_r D(s_r, i) + D(i, e_r)`` over the robots whose limit
+allows it, and ``max_r D(s_r, e_r)``, with ``D`` the shortest-path distance over the costs).
+The bound is the larger of the two; for the total, the single-task bound
+``sum_r D(s_r, e_r)`` joins too.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from mdpp_opt.ordering.fleet.objective import LIMIT_TOLERANCE
+from mdpp_opt.ordering.fleet.objective import single_task_bound
 from mdpp_opt.ordering.lower_bound import bound_time, lower_bound
 from mdpp_opt.ordering.problem import MAKESPAN, Problem
 from mdpp_opt.ordering.stop import Stop
@@ -70,35 +69,6 @@ def chained_costs(problem: Problem) -> np.ndarray:
         out[end, following] = out[following, end] = 0.0
     np.fill_diagonal(out, 0.0)
     return out
-
-
-def single_task_bound(problem: Problem) -> float:
-    """:func:`~mdpp_opt.ordering.fleet.objective.simple_lower_bound`'s value from ``2m``
-    shortest-path runs: out of every start and into every end.
-
-    Zero-cost arcs (a depot's copies, duplicate points) stay arcs: the graph is built with
-    ``inf``, not ``0``, marking the missing ones, so no distance comes out longer than a path
-    over the costs.
-    """
-    from scipy.sparse.csgraph import csgraph_from_dense, dijkstra
-
-    graph = csgraph_from_dense(problem.cost, null_value=np.inf)
-    starts = np.asarray(problem.starts)
-    ends = np.asarray(problem.ends)
-    out_of = dijkstra(graph, indices=starts)  # (m, k): from each robot's start
-    into = dijkstra(graph.T.tocsr(), indices=ends)  # (m, k): to each robot's end
-    m = problem.route_count
-    direct = out_of[np.arange(m), ends]
-    if problem.objective != MAKESPAN:
-        return float(direct.sum())
-    bound = float(direct.max(initial=0.0))
-    tasks = problem.tasks
-    if len(tasks):
-        reach = out_of[:, tasks] + into[:, tasks]
-        limits = np.array([problem.limit(r) for r in range(m)])
-        reach = np.where(reach <= limits[:, None] * (1 + LIMIT_TOLERANCE), reach, np.inf)
-        bound = max(bound, float(reach.min(axis=0).max()))
-    return bound
 
 
 def fleet_lower_bound(
@@ -133,3 +103,6 @@ def fleet_lower_bound(
     if problem.objective == MAKESPAN:
         return max(simple, total / problem.route_count)
     return max(simple, total)
+
+
+__all__ = ["chained_costs", "fleet_lower_bound", "single_task_bound"]

@@ -23,7 +23,10 @@ The routes (:class:`Routes`)
 ``objective``
     :data:`MAKESPAN` (``(longest, total)`` lexicographically) or :data:`TOTAL`.
 
-A move is made only when it keeps every limit and improves the objective (:func:`_accepts`).
+A move is made only when it keeps every limit and improves the objective (:func:`_accepts`);
+what "improves" means is the one objective rule (:mod:`mdpp_opt.ordering.objective`), of which
+:func:`ties` and :func:`improves` are the compiled copy (tested equal), with one more condition:
+a move never raises the longest route, so that makespans within a tie cannot creep upwards.
 """
 
 from __future__ import annotations
@@ -36,8 +39,13 @@ from numba import njit
 
 from mdpp_opt.ordering import polish_kernel  # noqa: F401 - sets numba's cache location
 
+TIE = 1e-5
+""":data:`mdpp_opt.ordering.objective.TIE`, restated here (tested equal): numba's cache checks
+only this file, so a constant read from another module would stay compiled at its old value."""
+
 EPS = 1e-10
-"""Gains at or below this are no gains (float noise)."""
+"""Insertion costs closer than this are equal to the recreate (float noise); the comparison of
+solutions is :func:`improves`."""
 
 MAKESPAN = 0
 TOTAL = 1
@@ -167,8 +175,28 @@ def score(s, objective, weight):
 
 
 @njit(cache=True)
+def ties(a, b):
+    """:func:`mdpp_opt.ordering.objective.ties`, compiled: equal up to ``TIE`` of the larger."""
+    if a == b:
+        return True
+    return abs(a - b) <= TIE * max(abs(a), abs(b))
+
+
+@njit(cache=True)
+def improves(ma, ta, mb, tb, objective):
+    """Whether longest route ``ma`` and total ``ta`` improve on ``mb``, ``tb``: better by the
+    objective rule (:meth:`mdpp_opt.ordering.objective.Objective.better`) and, for the
+    makespan, no longer longest route."""
+    if objective == TOTAL:
+        return ta < tb and not ties(ta, tb)
+    if not ties(ma, mb):
+        return ma < mb
+    return ma <= mb and ta < tb and not ties(ta, tb)
+
+
+@njit(cache=True)
 def better(a, b, objective):
-    """Whether solution ``a`` is better than ``b`` in the objective's order."""
+    """Whether solution ``a`` improves on ``b`` (:func:`improves`)."""
     ta = 0.0
     tb = 0.0
     ma = 0.0
@@ -178,9 +206,7 @@ def better(a, b, objective):
         tb += b.length[r]
         ma = max(ma, a.length[r])
         mb = max(mb, b.length[r])
-    if objective == TOTAL:
-        return ta < tb - EPS
-    return ma < mb - EPS or (ma <= mb and ta < tb - EPS)
+    return improves(ma, ta, mb, tb, objective)
 
 
 @njit(cache=True)
@@ -200,28 +226,25 @@ def copy_routes(src, dst):
 @njit(cache=True)
 def _accepts(s, objective, limit, r1, new1, r2, new2):
     """Whether routes ``r1`` (and ``r2`` unless ``-1``) at these new lengths keep their limits
-    and improve the objective: a smaller total, or a smaller longest route, or the same
-    longest route and a smaller total."""
+    and improve the objective (:func:`improves`)."""
     if new1 > limit[r1] or (r2 >= 0 and new2 > limit[r2]):
         return False
     delta = new1 - s.length[r1]
     if r2 >= 0:
         delta += new2 - s.length[r2]
-    if objective == TOTAL:
-        return delta < -EPS
+    old_total = 0.0
     old_max = 0.0
     new_max = 0.0
     for r in range(s.length.shape[0]):
         value = s.length[r]
+        old_total += value
         old_max = max(old_max, value)
         if r == r1:
             value = new1
         elif r == r2:
             value = new2
         new_max = max(new_max, value)
-    if new_max < old_max - EPS:
-        return True
-    return new_max <= old_max and delta < -EPS
+    return improves(new_max, old_total + delta, old_max, old_total, objective)
 
 
 @njit(cache=True)

@@ -3,8 +3,8 @@
 A fleet solution is a tuple of routes, one per robot in problem order, route ``r`` running
 from ``problem.starts[r]`` to ``problem.ends[r]`` (a closed tour's start appears first and
 last), the routes together visiting every task exactly once. It is *feasible* when no route
-is longer than its robot's limit. Solutions are compared by :func:`score`: ``(makespan,
-total)`` lexicographically for the makespan objective, ``(total,)`` for the total.
+is longer than its robot's limit. Solutions are compared by the one objective rule,
+:class:`mdpp_opt.ordering.objective.Objective` (:func:`rule` gives a problem's).
 """
 
 from __future__ import annotations
@@ -14,12 +14,9 @@ from collections.abc import Sequence
 import numpy as np
 
 from mdpp_opt.errors import SolverError, SolverFault
+from mdpp_opt.ordering.objective import LIMIT_TOLERANCE, Objective
 from mdpp_opt.ordering.problem import MAKESPAN, Problem, sequence_length
 from mdpp_opt.ordering.result import FEASIBLE, OPTIMAL, OrderResult, Route
-
-LIMIT_TOLERANCE = 1e-9
-"""Relative slack on a route length limit: a route of exactly the limit, summed in another
-order, may come out a few ulps above it."""
 
 
 class InfeasibleLimits(SolverError):  # noqa: N818 - named for what the user must change
@@ -32,12 +29,14 @@ def route_lengths(problem: Problem, routes: Sequence[Route]) -> np.ndarray:
     return np.array([sequence_length(problem.cost, route) for route in routes], dtype=np.float64)
 
 
-def score(problem: Problem, lengths: Sequence[float] | np.ndarray) -> tuple[float, ...]:
-    """The objective's comparison key of routes of these ``lengths`` (smaller is better)."""
-    total = float(np.sum(lengths))
-    if problem.objective == MAKESPAN:
-        return (float(np.max(lengths)), total)
-    return (total,)
+def rule(problem: Problem) -> Objective:
+    """The objective rule of ``problem`` (:class:`~mdpp_opt.ordering.objective.Objective`)."""
+    return Objective(problem.objective)
+
+
+def routes_key(problem: Problem, routes: Sequence[Route]) -> tuple[float, float]:
+    """``(makespan, total)`` of ``routes`` along the problem's costs."""
+    return rule(problem).key(route_lengths(problem, routes))
 
 
 def within_limits(problem: Problem, lengths: Sequence[float] | np.ndarray) -> bool:
@@ -174,25 +173,108 @@ def trivial_fleet_result(problem: Problem) -> OrderResult | None:
     return fleet_result(problem, routes, OPTIMAL)
 
 
-def simple_lower_bound(problem: Problem) -> float:
-    """A bound on the objective from single tasks (valid for any solution, ``O(m t)``).
+def greedy_routes(
+    problem: Problem,
+    allowed: Sequence[np.ndarray] | None = None,
+    closure: np.ndarray | None = None,
+) -> tuple[Route, ...] | None:
+    """The one greedy construction of every fleet solver: cheapest insertion within the
+    limits, or ``None`` when some task fits nowhere (feasible routes may still exist).
 
-    In the metric closure ``d`` (:func:`metric_closure`):
+    The tasks go in farthest first (by their nearest robot's ``start -> task -> end`` in
+    ``closure``, the costs when omitted), each where the objective wants it: the smallest
+    longest route, then the smallest increase (makespan), or the smallest increase (total).
+    When the total's criterion gets stuck (cheapest insertions fill one route up to its limit
+    first), the makespan's, which keeps the routes level, is tried too.
 
-    - makespan: some robot does each task ``i``, so the makespan is at least
-      ``max_i min_r reach[r, i]`` (over the robots whose limit allows it), and every robot
-      at least goes from its start to its end: ``max_r d[s_r, e_r]``;
-    - total: every robot's route is at least ``d[s_r, e_r]``.
+    Parameters
+    ----------
+    problem
+        Any fleet problem.
+    allowed
+        Per robot, the tasks it may do (default: all).
+    closure
+        Distances to order the tasks by (the metric closure, when the caller has it).
     """
-    closure = metric_closure(problem)
-    direct = closure[list(problem.starts), list(problem.ends)]
+    cost = problem.cost
+    d = cost if closure is None else closure
+    able = None if allowed is None else [set(map(int, tasks)) for tasks in allowed]
+    tasks = problem.tasks
+    starts, ends = np.asarray(problem.starts), np.asarray(problem.ends)
+    far = (d[starts[:, None], tasks[None, :]] + d[tasks[None, :], ends[:, None]]).min(axis=0)
+    order = [int(tasks[i]) for i in np.argsort(-far, kind="stable")]
+    kinds = [problem.objective] if problem.objective == MAKESPAN else [problem.objective, MAKESPAN]
+    for kind in kinds:
+        routes = _insert_all(problem, order, able, kind == MAKESPAN)
+        if routes is not None:
+            return routes
+    return None
+
+
+def _insert_all(
+    problem: Problem, order: list[int], able: list[set[int]] | None, level: bool
+) -> tuple[Route, ...] | None:
+    """:func:`greedy_routes` under one criterion (``level``: the makespan's)."""
+    cost = problem.cost
+    m = problem.route_count
+    sequences = [[s, e] for s, e in zip(problem.starts, problem.ends, strict=True)]
+    lengths = [float(cost[s, e]) for s, e in zip(problem.starts, problem.ends, strict=True)]
+    if not all(fits(problem, r, lengths[r]) for r in range(m)):
+        return None
+    for task in order:
+        choice: tuple[float, float, int, int] | None = None
+        for r in range(m):
+            if able is not None and task not in able[r]:
+                continue
+            seq = np.asarray(sequences[r])
+            delta = cost[seq[:-1], task] + cost[task, seq[1:]] - cost[seq[:-1], seq[1:]]
+            grown = lengths[r] + delta
+            ok = np.flatnonzero(grown <= problem.limit(r) * (1 + LIMIT_TOLERANCE))
+            if not len(ok):
+                continue
+            p = int(ok[np.argmin(delta[ok])])
+            others = max((lengths[q] for q in range(m) if q != r), default=0.0)
+            first = max(float(grown[p]), others) if level else float(delta[p])
+            key = (first, float(delta[p]), r, p)
+            if choice is None or key < choice:
+                choice = key
+        if choice is None:
+            return None
+        _, added, r, p = choice
+        sequences[r].insert(p + 1, task)
+        lengths[r] += added
+    return tuple(tuple(seq) for seq in sequences)
+
+
+def single_task_bound(problem: Problem) -> float:
+    """The single-task bound on the objective, the one every fleet solver reports when it
+    has no stronger one (``O(m)`` shortest-path runs: out of every start, into every end).
+
+    With ``D`` the shortest-path distance over the costs: every route is at least
+    ``D(s_r, e_r)``, so the total is at least their sum; some robot does each task ``i``, so
+    the makespan is at least ``max_i min_r D(s_r, i) + D(i, e_r)`` over the robots whose
+    limit allows it, and at least ``max_r D(s_r, e_r)``.
+
+    Zero-cost arcs (a depot's copies, duplicate points) stay arcs: the graph is built with
+    ``inf``, not ``0``, marking the missing ones, so no distance comes out longer than a path
+    over the costs.
+    """
+    from scipy.sparse.csgraph import csgraph_from_dense, dijkstra
+
+    graph = csgraph_from_dense(problem.cost, null_value=np.inf)
+    starts = np.asarray(problem.starts)
+    ends = np.asarray(problem.ends)
+    out_of = dijkstra(graph, indices=starts)  # (m, k): from each robot's start
+    into = dijkstra(graph.T.tocsr(), indices=ends)  # (m, k): to each robot's end
+    m = problem.route_count
+    direct = out_of[np.arange(m), ends]
     if problem.objective != MAKESPAN:
         return float(direct.sum())
     bound = float(direct.max(initial=0.0))
-    if len(problem.tasks):
-        r = reach(problem, closure)
-        if problem.max_lengths is not None:
-            limits = np.array([problem.limit(k) for k in range(problem.route_count)])
-            r = np.where(r <= limits[:, None] * (1 + LIMIT_TOLERANCE), r, np.inf)
-        bound = max(bound, float(r.min(axis=0).max()))
+    tasks = problem.tasks
+    if len(tasks):
+        reach = out_of[:, tasks] + into[:, tasks]
+        limits = np.array([problem.limit(r) for r in range(m)])
+        reach = np.where(reach <= limits[:, None] * (1 + LIMIT_TOLERANCE), reach, np.inf)
+        bound = max(bound, float(reach.min(axis=0).max()))
     return bound

@@ -24,17 +24,19 @@ from mdpp_opt.ordering import polish_kernel
 from mdpp_opt.ordering.fleet import moves
 from mdpp_opt.ordering.fleet.lower_bound import fleet_lower_bound
 from mdpp_opt.ordering.fleet.objective import (
-    LIMIT_TOLERANCE,
     InfeasibleLimits,
     fleet_result,
+    greedy_routes,
     route_lengths,
-    score,
+    routes_key,
+    rule,
     trivial_fleet_result,
     unreachable_tasks,
     within_limits,
 )
-from mdpp_opt.ordering.fleet.search import greedy_routes, improve
+from mdpp_opt.ordering.fleet.search import improve
 from mdpp_opt.ordering.lower_bound import bound_time
+from mdpp_opt.ordering.objective import LIMIT_TOLERANCE, proves
 from mdpp_opt.ordering.problem import MAKESPAN, ROUTING_RESOLUTION, Problem
 from mdpp_opt.ordering.result import (
     FEASIBLE,
@@ -153,8 +155,8 @@ def fleet_routing(
         lengths = route_lengths(problem, routes)
         if not within_limits(problem, lengths):
             return
-        if best[0] is None or score(problem, lengths) < score(
-            problem, route_lengths(problem, best[0])
+        if best[0] is None or rule(problem).better(
+            rule(problem).key(lengths), routes_key(problem, best[0])
         ):
             best[0] = routes
         if incumbent is not None:
@@ -164,7 +166,7 @@ def fleet_routing(
     if first is not None:
         keep(first)
     if best[0] is None:  # OR-Tools found none, or was stopped first: the greedy plan
-        greedy = greedy_routes(problem, seed)
+        greedy = greedy_routes(problem)
         if greedy is not None:
             keep(greedy)
     if best[0] is None:
@@ -179,9 +181,8 @@ def fleet_routing(
     if not stop.requested:
         keep(improve(problem, best[0], search, seed=seed, on_improvement=keep))
     routes = best[0]
-    lengths = route_lengths(problem, routes)
-    value = float(lengths.max()) if problem.objective == MAKESPAN else float(lengths.sum())
-    proven = lower is not None and value - lower <= 1e-9 * max(1.0, abs(value))
+    value = rule(problem).value(routes_key(problem, routes))
+    proven = proves(value, lower)
     result = fleet_result(problem, routes, OPTIMAL if proven else FEASIBLE, lower_bound=lower)
     return offered(result, incumbent)
 

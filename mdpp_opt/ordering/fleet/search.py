@@ -19,7 +19,8 @@ import numpy as np
 from mdpp_opt.ordering import polish_kernel
 from mdpp_opt.ordering.candidates import nearest
 from mdpp_opt.ordering.fleet import moves
-from mdpp_opt.ordering.fleet.objective import LIMIT_TOLERANCE, route_lengths, score
+from mdpp_opt.ordering.fleet.objective import routes_key, rule
+from mdpp_opt.ordering.objective import LIMIT_TOLERANCE
 from mdpp_opt.ordering.polish import polish
 from mdpp_opt.ordering.portfolio import polish_lanes
 from mdpp_opt.ordering.problem import MAKESPAN, Problem
@@ -103,28 +104,6 @@ def kernel_arrays(problem: Problem) -> tuple[np.ndarray, np.ndarray, np.ndarray,
 
 def objective_code(problem: Problem) -> int:
     return moves.MAKESPAN if problem.objective == MAKESPAN else moves.TOTAL
-
-
-def greedy_routes(problem: Problem, seed: int = 0) -> list[Route] | None:
-    """Every task inserted where it keeps the limits and serves the objective best (the
-    recreate of an empty plan), or ``None`` when some task finds no place.
-
-    When the objective's own criterion fails (under the total, cheapest insertions fill one
-    route up to its limit first), the makespan's criterion, which keeps the routes level, is
-    tried too.
-    """
-    if not moves.ready():
-        return None
-    tasks = np.asarray(problem.tasks, dtype=np.int64)
-    limit = np.array([problem.limit(r) * (1 + LIMIT_TOLERANCE) for r in range(problem.route_count)])
-    empty = [(s, e) for s, e in zip(problem.starts, problem.ends, strict=True)]
-    for objective in dict.fromkeys((objective_code(problem), moves.MAKESPAN)):
-        state = moves.routes_arrays(problem.size, empty, problem.cost)
-        work = moves.workspace(problem.size, state.seq.shape[1], seed)
-        work.removed[: len(tasks)] = tasks
-        if moves.recreate(problem.cost, state, limit, objective, len(tasks), 0.0, work):
-            return moves.as_routes(state)
-    return None
 
 
 class _Lane:
@@ -259,8 +238,8 @@ def improve(
     result = moves.as_routes(best)
     if polishing and not stop.requested:
         result = polish_routes(problem, result, stop, seed=seed)
-    if _key(problem, result) > _key(problem, start):  # never worse than the start
-        return start
+    if rule(problem).better(routes_key(problem, start), routes_key(problem, result)):
+        return start  # never worse than the start
     return result
 
 
@@ -300,10 +279,6 @@ def polish_routes(
         better = polish(sub, local, route_stop, seed=seed + r)
         polished[r] = tuple(nodes[i] for i in better)
     return polished
-
-
-def _key(problem: Problem, routes: Sequence[Route]) -> tuple[float, ...]:
-    return score(problem, route_lengths(problem, routes))
 
 
 def _lane_seed(seed: int, lane: int) -> int:

@@ -39,12 +39,12 @@ robot fixes the maximum). So:
 
 1. ``\\oplus = max`` gives ``M^* = F_{m-1}(T)``, the least makespan (max is decomposable: the
    best maximum over ``S`` extends). ``M^*`` is exactly one of the computed ``c_r(A)``.
-2. ``\\oplus = +`` over ``c'_r(A) = c_r(A)`` where ``c_r(A) <= M^* (1 + tol)``, else ``inf``:
-   the least total among the splits whose every route is within ``M^*``: exactly the splits
-   of makespan ``M^*``, since none is shorter. Phase 1's own split is among them, so this is
-   finite. ``tol`` is :data:`~mdpp_opt.ordering.fleet.objective.LIMIT_TOLERANCE`: ``M^*`` acts
-   as a length limit on every route, with the limits' slack, so makespans that differ only by
-   rounding count as equal (as in :mod:`~mdpp_opt.ordering.fleet.enumeration`).
+2. ``\\oplus = +`` over ``c'_r(A) = c_r(A)`` where ``c_r(A) <= band(M^*)``, else ``inf``:
+   the least total among the splits whose every route ties with ``M^*`` or is shorter:
+   exactly the splits of makespan tied with ``M^*``, since none is shorter. Phase 1's own
+   split is among them, so this is finite. ``band`` is the one objective rule's
+   (:func:`mdpp_opt.ordering.objective.band`), as in
+   :mod:`~mdpp_opt.ordering.fleet.enumeration`.
 
 The split is recovered backwards from ``T`` by re-evaluating each robot's ``argmin_A`` against
 the kept tables ``F_{r-1}``: no parent table is stored.
@@ -67,11 +67,11 @@ import numpy as np
 from mdpp_opt.errors import SolverError
 from mdpp_opt.ordering.fleet.enumeration import stopped_result
 from mdpp_opt.ordering.fleet.objective import (
-    LIMIT_TOLERANCE,
     InfeasibleLimits,
     fleet_result,
     trivial_fleet_result,
 )
+from mdpp_opt.ordering.objective import LIMIT_TOLERANCE, band
 from mdpp_opt.ordering.problem import MAKESPAN, Problem
 from mdpp_opt.ordering.result import OPTIMAL, Incumbent, OrderResult, offered
 from mdpp_opt.ordering.stop import Stop
@@ -262,7 +262,7 @@ def subset_dp(
         route costs and between blocks of the split: either abandons the DP and returns
         ``"feasible"`` routes: phase 1's split when phase 2 was stopped (its makespan is
         optimal, and the bound says so), else the greedy routes
-        (:func:`~mdpp_opt.ordering.fleet.enumeration.greedy_fleet`).
+        (:func:`~mdpp_opt.ordering.fleet.objective.greedy_routes`).
     seed
         Ignored: the method is deterministic.
     incumbent
@@ -319,7 +319,7 @@ def subset_dp(
         del phase  # its tables: phase 2 makes its own (table_bytes counts one set)
         # Phase 2: M* is a limit on every route (see the Notes).
         for c in costs:
-            c[c > least * (1 + LIMIT_TOLERANCE)] = np.inf
+            c[c > band(least)] = np.inf
     split = _split(costs, np.add, t, stop)
     if split is None:
         if problem.objective != MAKESPAN:
