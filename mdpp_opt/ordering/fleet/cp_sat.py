@@ -62,7 +62,7 @@ integer value of every feasible float solution, whose float value is at least it
 value minus the rounding over ``scale``: the makespan is at least ``(B - (n + 1) / 2) /
 scale``, the total at least ``(B - (n + m) / 2) / scale``. The reported bound is the larger of
 that and the a-priori bound ``P``, which holds however little CP-SAT's LP has done: the larger
-of :func:`~mdpp_opt.ordering.fleet.objective.simple_lower_bound` and :func:`arc_bound` (every
+of :func:`~mdpp_opt.ordering.fleet.objective.single_task_bound` and :func:`arc_bound` (every
 task has one arc in and one out, each at least its shortest such distance in ``d``: the total
 is at least either sum, the makespan at least that over ``m``). The same allowance makes the
 cut in 5 valid.
