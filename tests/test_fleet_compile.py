@@ -37,14 +37,29 @@ def test_the_search_uses_only_the_signatures_the_warm_up_compiled() -> None:
 
 # A fleet solve in a fresh process with an empty compile cache: the ordering's clock must
 # keep the limit (the compile happens before it starts), and the search must have compiled
-# nothing beyond what the warm-up did (one signature per entry point).
+# nothing beyond what the warm-up did.
 PROBE = """
 import json, sys
+from mdpp_opt.ordering.fleet import moves
+
+names = sys.argv[3:]
+def counts():
+    return {name: len(getattr(moves, name).signatures) for name in names}
+
+# What the warm-up compiled: the signatures once the CLI's wait for it is over.
+warm = {}
+real_ready = moves.ready
+def ready(timeout=None):
+    done = real_ready(timeout)
+    if done and not warm:
+        warm.update(counts())
+    return done
+moves.ready = ready
+
 from mdpp_opt.cli import main
 code = main(["solve", sys.argv[1], "--solver", "routing", "--time-limit", "2", "-q",
              "-o", sys.argv[2]])
-from mdpp_opt.ordering.fleet import moves
-print(json.dumps({name: len(getattr(moves, name).signatures) for name in sys.argv[3:]}))
+print(json.dumps({"warm": warm, "after": counts()}))
 sys.exit(code)
 """
 
@@ -67,6 +82,6 @@ def test_first_search_on_an_empty_compile_cache_keeps_its_limit(tmp_path: Path) 
         capture_output=True, text=True, env=env, check=True, timeout=600,
     )  # fmt: skip
     compiled = json.loads(done.stdout.strip().splitlines()[-1])
-    assert set(compiled.values()) == {1}, compiled  # the old warm-up's types: 2 for some
+    assert compiled["warm"] and compiled["after"] == compiled["warm"]  # none in the clock
     timings = json.loads(plan.read_text())["timings"]
     assert timings["ordering"] < 2.0 + 1.0, timings
