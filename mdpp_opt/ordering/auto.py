@@ -133,7 +133,7 @@ def _routing_then_proof(
     if stop.requested:
         return replace(routed, solver="routing")
     proved = cp_sat(problem, stop, seed=seed, incumbent=incumbent, hint=routed.sequence)
-    if proved.status == OPTIMAL or proved.length <= routed.length:
+    if proved.status == OPTIMAL or not routed.better_than(proved):
         return replace(proved, solver="cp-sat")
     return OrderResult(
         routed.routes, routed.length, FEASIBLE, lower_bound=proved.lower_bound, solver="routing"

@@ -16,6 +16,7 @@ import numpy as np
 from ortools.sat.python import cp_model
 
 from mdpp_opt.ordering.circuit import arcs_allowed, circuit_model, solve_circuit
+from mdpp_opt.ordering.objective import below
 from mdpp_opt.ordering.problem import CP_SAT_RESOLUTION, Problem, scaled_integer_costs
 from mdpp_opt.ordering.result import Route
 from mdpp_opt.ordering.stop import Stop
@@ -67,4 +68,4 @@ def merge_routes(
     if status not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
         return best
     merged = circuit.route(solver.boolean_value)
-    return merged if problem.length(merged) < best_length else best
+    return merged if below(problem.length(merged), best_length) else best

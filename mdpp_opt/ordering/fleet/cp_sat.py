@@ -43,8 +43,8 @@ objective rule, :mod:`mdpp_opt.ordering.objective`): phase 1 ``min M``; phase 2 
 ``M <= C`` and ``min sum_r L_r``, hinted with phase 1's solution. ``C`` is *not* phase 1's
 integer optimum: a plan whose float makespan ties with the best may round to more units, and
 capping it out let phase 2 call a plan optimal that another beat on both makespan and total.
-``C`` admits every plan of float makespan up to ``band(band(m_1))`` (``m_1`` the best float
-makespan after phase 1), plus the rounding.
+``C`` admits every plan of float makespan up to ``m_1 / (1 - TIE)^2`` (two ties above
+``m_1``, the best float makespan after phase 1), plus the rounding.
 
 Scaling. One arc's rounding moves it by at most half a unit, so a route of ``a`` arcs moves by
 at most ``a / 2`` units; a route has at most ``n + 1`` arcs, all routes together ``n + m``.
@@ -70,10 +70,10 @@ cut in 5 valid.
 Proofs. ``"optimal"`` is claimed only when no plan is better than the returned one by the
 objective rule, through the rounding: its value is not below the float bound above beyond a
 tie (:func:`~mdpp_opt.ordering.objective.proves`), and for the makespan of several robots
-also every plan that ties with its makespan lies within phase 2's cap (``band(m) <=
-(C - (n + 1) / 2) / scale``) and its total is not above phase 2's bound
-``(B_2 - (n + m) / 2) / scale`` beyond a tie. Integer costs are exact. Otherwise the plan
-is ``"feasible"`` with the bound.
+also every plan that ties with its makespan lies within phase 2's cap (its makespan up to
+``m / (1 - TIE)``, in units with the rounding, at most ``C``) and its total is not above
+phase 2's bound ``(B_2 - (n + m) / 2) / scale`` beyond a tie. Integer costs are exact.
+Otherwise the plan is ``"feasible"`` with the bound.
 
 See ``models/fleet.md``.
 """
@@ -102,7 +102,7 @@ from mdpp_opt.ordering.fleet.objective import (
     unreachable_tasks,
     within_limits,
 )
-from mdpp_opt.ordering.objective import LIMIT_TOLERANCE, band, proves
+from mdpp_opt.ordering.objective import LIMIT_TOLERANCE, TIE, proves
 from mdpp_opt.ordering.problem import CP_SAT_RESOLUTION, MAKESPAN, Problem
 from mdpp_opt.ordering.result import FEASIBLE, OPTIMAL, Incumbent, OrderResult, Route, offered
 from mdpp_opt.ordering.stop import Stop
@@ -377,9 +377,6 @@ class _Proof:
     bound
         CP-SAT's bound on the first (or only) objective: every model solution, hence (a
         relaxation) every float-feasible plan, has at least this integer value.
-    first
-        Whether CP-SAT proved that objective optimal (for the model; the certificate of the
-        float plan is :func:`_certified`).
     total_bound
         Phase 2 (makespan with several robots): CP-SAT's bound on the integer total of the
         plans of integer makespan at most ``cap`` (``None`` when phase 2 did not run).
@@ -388,7 +385,6 @@ class _Proof:
     """
 
     bound: float = -math.inf
-    first: bool = False
     total_bound: float | None = None
     cap: float = -math.inf
 
@@ -410,7 +406,8 @@ def _certified(
     if proof.total_bound is None:
         return False
     n, m = len(problem.tasks), problem.route_count
-    if _limit_units(units, band(found.makespan), n, 0.0) > proof.cap:
+    tied = found.makespan / (1 - TIE)  # the longest makespan that ties with found's
+    if _limit_units(units, tied, n, 0.0) > proof.cap:
         return False  # a plan that ties with found's makespan may lie beyond phase 2's cap
     return proves(found.length, units.to_length(proof.total_bound - units.route_error(n + m)))
 
@@ -628,8 +625,7 @@ def _search(
     best one may round to more units (a route of ``a`` arcs moves by up to ``a / 2``), and
     capping it out let phase 2 call a plan optimal that another beat on both makespan and
     total. The cap admits every plan whose float makespan is within two tie bands
-    (:func:`~mdpp_opt.ordering.objective.band`) of the best float makespan so far, plus the
-    rounding.
+    (``m / (1 - TIE)^2``) of the best float makespan so far, plus the rounding.
 
     Raises
     ------
@@ -648,11 +644,13 @@ def _search(
     if status not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
         return _Proof(bound)
     _keep(problem, built.routes(solver.boolean_value), best, incumbent)
-    proven = status == cp_model.OPTIMAL
     if not two_phases or best.best is None or stop.expired():
-        return _Proof(bound, proven)
+        return _Proof(bound)
     # Phase 2: the least total among the plans whose makespan may tie with the best one.
-    cap = _limit_units(units, band(band(best.best.makespan)), len(problem.tasks), 0.0)
+    # Every plan that ties with a plan that ties with the best so far (the plan returned ties
+    # with the best, and _certified asks for every plan tied with it).
+    reach = best.best.makespan / (1 - TIE) ** 2
+    cap = _limit_units(units, reach, len(problem.tasks), 0.0)
     cap = max(cap, int(solver.value(built.makespan)))
     model = built.model
     model.add(built.makespan <= cap)
@@ -660,9 +658,9 @@ def _search(
     built.hint([solver.value(var) for var in built.variables()])
     status2, solver2 = _solve(model, stop, seed, workers, recorder)
     if status2 not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
-        return _Proof(bound, proven, cap=cap)
+        return _Proof(bound, cap=cap)
     _keep(problem, built.routes(solver2.boolean_value), best, incumbent)
-    return _Proof(bound, proven, solver2.best_objective_bound, cap)
+    return _Proof(bound, solver2.best_objective_bound, cap)
 
 
 def _solve(
