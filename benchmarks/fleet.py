@@ -45,7 +45,11 @@ from mdpp_opt.ordering import Problem, Stop, get_solver
 from mdpp_opt.ordering.fleet.objective import check_routes, route_lengths
 from mdpp_opt.readers.tsplib import read_tsplib
 
-TSPLIB = Path(__file__).resolve().parents[2] / "shared" / "tsplib"
+# ../shared/tsplib beside the repository (a worktree sits one folder deeper: look upwards).
+TSPLIB = next(
+    (p / "shared" / "tsplib" for p in Path(__file__).resolve().parents if (p / "shared").is_dir()),
+    Path(__file__).resolve().parents[2] / "shared" / "tsplib",
+)
 BKS_FILE = Path(__file__).resolve().parent / "mtsplib_bks.csv"
 MTSPLIB = ("eil51", "berlin52", "eil76", "rat99")
 SALESMEN = (2, 3, 5, 7)
