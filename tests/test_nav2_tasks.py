@@ -208,7 +208,7 @@ def test_output_never_overwrites_the_saved_waypoints(
         ["solve", "--map", str(MAP), "--tasks", str(saved), "--start", START, "-o", str(saved)]
     )
     assert code == 2
-    assert "is the input file 'saved.yaml' itself" in one_error_line(capsys)
+    assert "would overwrite the input file 'saved.yaml'" in one_error_line(capsys)
     assert saved.read_text() == PANEL_FILE
 
 

@@ -436,7 +436,7 @@ def test_graph_file_cannot_be_overwritten(
     path = write_instance(tmp_path, document, start=[0, 0], tasks=[[1, 0]])
     before = (tmp_path / "graph.geojson").read_text()
     assert main(["solve", str(path), "-o", str(tmp_path / "graph.geojson")]) == 2
-    assert "is the input file 'graph.geojson' itself" in one_error_line(capsys)
+    assert "would overwrite the input file 'graph.geojson'" in one_error_line(capsys)
     assert (tmp_path / "graph.geojson").read_text() == before
 
 

@@ -26,14 +26,17 @@ from mdpp_opt.ordering.fleet.lower_bound import fleet_lower_bound
 from mdpp_opt.ordering.fleet.objective import (
     InfeasibleLimits,
     fleet_result,
+    greedy_routes,
     route_lengths,
-    score,
+    routes_key,
+    rule,
     trivial_fleet_result,
     unreachable_tasks,
     within_limits,
 )
-from mdpp_opt.ordering.fleet.search import greedy_routes, improve
+from mdpp_opt.ordering.fleet.search import improve
 from mdpp_opt.ordering.lower_bound import bound_time
+from mdpp_opt.ordering.objective import LIMIT_TOLERANCE, proves
 from mdpp_opt.ordering.problem import MAKESPAN, ROUTING_RESOLUTION, Problem
 from mdpp_opt.ordering.result import (
     FEASIBLE,
@@ -120,6 +123,7 @@ def fleet_routing(
     ``floor(limit * scale) - ceil(k / 2)``: a route of at most ``k`` arcs, each rounded by at
     most half a unit, then never exceeds its float limit, and a float-feasible route is cut
     only when it is within ``k / 2`` units (``k / 2 * 1e-7`` of the longest arc) of the limit.
+    Integer costs are not rounded: the capacity is the limit itself, and nothing is cut.
     Every plan is checked in floats before it is kept.
     """
     stop = stop or Stop()
@@ -151,8 +155,8 @@ def fleet_routing(
         lengths = route_lengths(problem, routes)
         if not within_limits(problem, lengths):
             return
-        if best[0] is None or score(problem, lengths) < score(
-            problem, route_lengths(problem, best[0])
+        if best[0] is None or rule(problem).better(
+            rule(problem).key(lengths), routes_key(problem, best[0])
         ):
             best[0] = routes
         if incumbent is not None:
@@ -162,7 +166,7 @@ def fleet_routing(
     if first is not None:
         keep(first)
     if best[0] is None:  # OR-Tools found none, or was stopped first: the greedy plan
-        greedy = greedy_routes(problem, seed)
+        greedy = greedy_routes(problem)
         if greedy is not None:
             keep(greedy)
     if best[0] is None:
@@ -177,9 +181,8 @@ def fleet_routing(
     if not stop.requested:
         keep(improve(problem, best[0], search, seed=seed, on_improvement=keep))
     routes = best[0]
-    lengths = route_lengths(problem, routes)
-    value = float(lengths.max()) if problem.objective == MAKESPAN else float(lengths.sum())
-    proven = lower is not None and value - lower <= 1e-9 * max(1.0, abs(value))
+    value = rule(problem).value(routes_key(problem, routes))
+    proven = proves(value, lower)
     result = fleet_result(problem, routes, OPTIMAL if proven else FEASIBLE, lower_bound=lower)
     return offered(result, incumbent)
 
@@ -212,7 +215,8 @@ def first_routes(
     model = pywrapcp.RoutingModel(manager)
     transit = model.RegisterTransitMatrix(integers.tolist())
     model.SetArcCostEvaluatorOfAllVehicles(transit)
-    capacities = [_capacity(problem.limit(r), scale, k) for r in range(m)]
+    exact = scale == 1.0 and problem.integral  # the integers are the costs themselves
+    capacities = [_capacity(problem.limit(r), scale, k, exact) for r in range(m)]
     model.AddDimensionWithVehicleCapacity(transit, 0, capacities, True, "distance")
     if problem.objective == MAKESPAN and m > 1:
         model.GetDimensionOrDie("distance").SetGlobalSpanCostCoefficient(SPAN_COST)
@@ -256,10 +260,21 @@ def first_routes(
     return _routes(model, manager, m, solution.Value)
 
 
-def _capacity(limit: float, scale: float, k: int) -> int:
-    """A robot's limit in the model's integer units, lowered by the rounding of ``k`` arcs."""
+def _capacity(limit: float, scale: float, k: int, exact: bool = False) -> int:
+    """A robot's limit in the model's integer units.
+
+    With ``exact`` costs (integers kept as they are, ``scale = 1``) nothing is rounded: the
+    capacity is the limit itself (with its tolerance), and a route exactly at its limit fits.
+    Otherwise it is lowered by the rounding of ``k`` arcs (half a unit each), so that the model
+    never admits a route over its float limit; a feasible route within ``k / 2`` units of the
+    limit may then be cut, which is why a failed search is not a proof
+    (:func:`~mdpp_opt.ordering.fleet.auto.fleet_auto` asks an exact solver before it calls
+    the limits infeasible).
+    """
     if math.isinf(limit):
         return _CAPACITY_MAX
+    if exact:
+        return int(max(0, min(_CAPACITY_MAX, math.floor(limit * (1 + LIMIT_TOLERANCE)))))
     return int(max(0, min(_CAPACITY_MAX, math.floor(limit * scale) - math.ceil(k / 2))))
 
 
