@@ -283,6 +283,72 @@ def test_terminals_anywhere_clear_give_a_clear_plan_or_a_named_refusal(
         assert clearance(shapely.Point(point), squares) >= radius - TOL
 
 
+def test_route_from_a_terminal_near_the_patch_window_edge_keeps_the_radius() -> None:
+    # Issue 21, fault 1: the exact patch around a terminal spans its window, but only blocked
+    # squares near the terminal's own cell were subtracted, so near the window's edge it held
+    # free space 0.05 m from pixel (13, 20) although the radius is 0.2.
+    state = np.full((40, 40), FREE, dtype=np.uint8)
+    state[10, 10] = state[13, 20] = OCCUPIED
+    grid = grid_from_state(state, resolution=0.05, origin=(-12.5, 3.1, 0.0))
+
+    def at(i: float, j: float) -> tuple[float, float]:
+        x, y = grid.to_map(np.array(i), np.array(j))
+        return (float(x), float(y))
+
+    start = at(13.84, 13.84)
+    squares = blocked_squares(grid)
+    assert 0.2 < clearance(shapely.Point(start), squares) < 0.201
+    instance = map_instance(grid, start, start, [at(5, 19), at(24, 19)], robot_radius=0.2)
+    plan = solve(instance, solver="held-karp")
+    assert clearance(shapely.LineString(plan.path), squares) >= 0.2 - TOL
+
+
+@st.composite
+def near_wall_cases(draw: st.DrawFn) -> tuple[np.ndarray, float, list[tuple[float, float]]]:
+    """A random grid, a radius of up to four cells, and terminals each between ``r`` and
+    ``r + 1.5`` cells from the nearest blocked square (where the cell-level inflation is too
+    cautious and terminals get exact patches)."""
+    rows = draw(st.integers(4, 16))
+    cols = draw(st.integers(4, 16))
+    density = draw(st.sampled_from([0.03, 0.1, 0.25]))
+    radius = draw(st.sampled_from([0.0, 0.3, 0.75, 1.6, 2.5, 4.0]))
+    count = draw(st.integers(2, 4))
+    rng = np.random.default_rng(draw(st.integers(0, 2**31 - 1)))
+    state = np.where(rng.random((rows, cols)) < density, OCCUPIED, FREE).astype(np.uint8)
+    ii, jj = np.nonzero(np.pad(state != FREE, 1, constant_values=True))
+    ii, jj = ii - 1.0, jj - 1.0
+    candidates = rng.uniform(0.0, 1.0, (4000, 2)) * (rows, cols)
+    di = np.maximum(np.maximum(ii - candidates[:, :1], candidates[:, :1] - ii - 1), 0)
+    dj = np.maximum(np.maximum(jj - candidates[:, 1:], candidates[:, 1:] - jj - 1), 0)
+    gap = np.hypot(di, dj).min(axis=1)
+    chosen = candidates[(gap >= radius) & (gap <= radius + 1.5)][:count]
+    return state, radius, [(float(i), float(j)) for i, j in chosen]
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(near_wall_cases())
+def test_terminals_near_walls_give_a_clear_plan_or_a_named_refusal(
+    case: tuple[np.ndarray, float, list[tuple[float, float]]],
+) -> None:
+    state, radius, lattice = case
+    if len(lattice) < 2:
+        return
+    grid = grid_from_state(state, resolution=1.0, origin=(0.5, -1.0, 0.0))
+    x, y = grid.to_map(*np.asarray(lattice).T)
+    points = [(float(a), float(b)) for a, b in zip(x, y, strict=True)]
+    instance = map_instance(grid, points[0], points[0], points[1:], robot_radius=radius)
+    squares = blocked_squares(grid)
+    try:
+        plan = solve(instance, solver="held-karp")
+    except InstanceError as refused:
+        assert refused.element in {"start", *(f"task {i}" for i in range(len(points) - 1))}
+        return
+    path = np.asarray(plan.path, dtype=float)
+    if len(path) >= 2:
+        assert clearance(shapely.LineString(path), squares) >= radius - TOL
+        assert not shapely.intersects(shapely.LineString(path), shapely.buffer(squares, -1e-9)).any()
+
+
 def test_patched_terminals_get_the_same_distances_with_and_without_the_raster() -> None:
     # Cells of 0.5 m, radius 0.2: terminals 0.25 from two walls sit in cells the grid's
     # inflation blocks; their exact patches reach into those cells, which the visibility

@@ -365,39 +365,129 @@ def _check_terminal_cells(
     return patched
 
 
+CONTACT_GAP = 1.0 / 16
+"""Half the side (cells) of the square a terminal's patch leaves out around each point where
+two blocked cells touch at a corner (radius 0): the zero-width gap stays closed, by far more
+than the geometric tolerance, while the terminal's own cell stays usable."""
+
+
 def _terminal_patch(
     raw_blocked: np.ndarray, point: np.ndarray, radius_cells: float
 ) -> BaseGeometry | None:
     """The exact free space for the robot around a terminal, in planar lattice coordinates.
 
-    A window of cells around the point minus the blocked squares in it inflated by the radius
-    (circumscribed corner fans: :func:`mdpp_opt.geometry.freespace._inflate`, so every point
-    of the patch keeps the radius), the piece that holds the point; ``None`` if none does.
+    A window of cells around the point minus every blocked square that comes within the radius
+    of it, inflated by the radius (circumscribed corner fans:
+    :func:`mdpp_opt.geometry.freespace._thicken_ring`, so every point of the patch keeps the
+    radius), plus the convex set beyond every square's tangent line facing the point
+    (:func:`_beyond_tangents`: the point itself keeps the radius exactly, though it may lie in
+    a fan's 2% margin); the piece that holds the point, ``None`` if none does. At radius 0 the
+    squares are not inflated, and a small square (:data:`CONTACT_GAP`) around every corner
+    contact of two blocked squares is left out, so the patch never joins their two sides.
     """
-    from mdpp_opt.geometry.freespace import _inflate as inflate_polygon
-
     reach = math.ceil(radius_cells) + 2
-    r0, c0 = math.floor(point[0]), math.floor(point[1])
-    ii, jj = _cells_in(raw_blocked, r0 - reach, r0 + reach + 1, c0 - reach, c0 + reach + 1)
-    merged = shapely.union_all(_squares(ii, jj))
-    inflated = shapely.union_all(
-        [
-            inflate_polygon(part, radius_cells)
-            for part in getattr(merged, "geoms", [merged])
-            if isinstance(part, shapely.Polygon)
-        ]
-    )
     # Half a cell inside the window's edge: beyond it the squares outside the window count.
     margin = reach - 0.5
+    # Every square that comes within the radius of the window: a square farther out cannot
+    # reach into it, one nearer must be subtracted wherever it lies.
+    span = margin + radius_cells
+    i0, i1 = max(math.floor(point[0] - span) - 1, 0), math.ceil(point[0] + span) + 1
+    j0, j1 = max(math.floor(point[1] - span) - 1, 0), math.ceil(point[1] + span) + 1
+    ii, jj = _cells_in(raw_blocked, i0, i1, j0, j1)
+    merged = shapely.union_all(_squares(ii, jj))
     window = shapely.box(
         point[1] - margin, -point[0] - margin, point[1] + margin, -point[0] + margin
     )
-    free = shapely.difference(window, inflated)
+    if radius_cells > 0:
+        obstacle = _inflated_squares(merged, radius_cells)
+        free = shapely.union(
+            shapely.difference(window, obstacle),
+            _beyond_tangents(window, ii, jj, point, radius_cells),
+        )
+    else:
+        contacts = _corner_contacts(raw_blocked[i0:i1, j0:j1]) + (i0, j0)
+        closing = shapely.box(
+            contacts[:, 1] - CONTACT_GAP,
+            -contacts[:, 0] - CONTACT_GAP,
+            contacts[:, 1] + CONTACT_GAP,
+            -contacts[:, 0] + CONTACT_GAP,
+        )
+        free = shapely.difference(window, shapely.union_all([merged, *closing]))
     at = shapely.Point(point[1], -point[0])
     for piece in getattr(free, "geoms", [free]):
         if isinstance(piece, shapely.Polygon) and piece.covers(at):
             return piece
     return None
+
+
+def _inflated_squares(merged: BaseGeometry, radius_cells: float) -> BaseGeometry:
+    """Squares merged into polygons, each grown by the radius along every ring, holes too
+    (walls round a room in the window enclose a hole)."""
+    from mdpp_opt.geometry.freespace import _thicken_ring
+
+    parts = [p for p in getattr(merged, "geoms", [merged]) if isinstance(p, shapely.Polygon)]
+    pieces = list(parts)
+    for part in parts:
+        for ring in (part.exterior, *part.interiors):
+            pieces.append(_thicken_ring(tuple(ring.coords[:-1]), radius_cells))
+    return shapely.union_all(pieces)
+
+
+def _beyond_tangents(
+    window: BaseGeometry, ii: np.ndarray, jj: np.ndarray, point: np.ndarray, radius: float
+) -> BaseGeometry:
+    """The points of ``window`` beyond the tangent line of every square's offset that faces
+    the point: a convex set that keeps the radius from every square and holds the point.
+
+    For square ``S`` with nearest point ``q`` to the point ``t`` and ``u = (t - q) / |t - q|``,
+    every ``x`` with ``(x - q) . u >= r`` is at least ``r`` from ``S`` (``q`` maximises
+    ``. u`` over ``S``), and ``t`` itself satisfies it when ``|t - q| >= r``. The circumscribed
+    fans of the inflated squares stand up to 2% beyond the radius at corners, so a terminal
+    1.01 ``r`` from a corner lies inside them; this set reaches it.
+    """
+    t = np.array([point[1], -point[0]])
+    x0 = jj.astype(float)
+    y1 = -ii.astype(float)
+    q = np.column_stack([np.clip(t[0], x0, x0 + 1.0), np.clip(t[1], y1 - 1.0, y1)])
+    away = t - q
+    gap = np.hypot(away[:, 0], away[:, 1])
+    if len(gap) and gap.min() <= 0:
+        return shapely.Polygon()
+    u = away / gap[:, None]
+    # A point a rounding error inside the radius (accepted by the check) keeps its own gap.
+    offset = np.sum(q * u, axis=1) + np.minimum(radius, gap)
+    polygon = np.asarray(window.exterior.coords[:-1], dtype=float)
+    cuts = (polygon @ u.T - offset).min(axis=0) < 0  # half planes that cut the window
+    for normal, limit in zip(u[cuts], offset[cuts], strict=True):
+        polygon = _clip_half_plane(polygon, normal, float(limit))
+        if len(polygon) < 3:
+            return shapely.Polygon()
+    return shapely.Polygon(polygon)
+
+
+def _clip_half_plane(polygon: np.ndarray, normal: np.ndarray, limit: float) -> np.ndarray:
+    """The convex ``polygon`` cut to the half plane ``x . normal >= limit``."""
+    value = polygon @ normal - limit
+    if (value >= 0).all():
+        return polygon
+    out = []
+    for k in range(len(polygon)):
+        a, b = polygon[k], polygon[(k + 1) % len(polygon)]
+        va, vb = value[k], value[(k + 1) % len(polygon)]
+        if va >= 0:
+            out.append(a)
+        if (va >= 0) != (vb >= 0):
+            out.append(a + (b - a) * (va / (va - vb)))
+    return np.asarray(out).reshape(-1, 2)
+
+
+def _corner_contacts(blocked: np.ndarray) -> np.ndarray:
+    """``(n, 2)`` lattice points ``(i, j)`` (relative to ``blocked``) where two blocked cells
+    touch only at a corner."""
+    a, b = blocked[:-1, :-1], blocked[:-1, 1:]
+    c, d = blocked[1:, :-1], blocked[1:, 1:]
+    i, j = np.nonzero((a & d & ~b & ~c) | (b & c & ~a & ~d))
+    return np.column_stack([i + 1.0, j + 1.0])
 
 
 def _outside_region(blocked: np.ndarray, patches: Iterable[BaseGeometry]) -> np.ndarray:
