@@ -339,14 +339,21 @@ def test_terminals_near_walls_give_a_clear_plan_or_a_named_refusal(
     instance = map_instance(grid, points[0], points[0], points[1:], robot_radius=radius)
     squares = blocked_squares(grid)
     try:
+        free = build_free_space(instance)
         plan = solve(instance, solver="held-karp")
     except InstanceError as refused:
         assert refused.element in {"start", *(f"task {i}" for i in range(len(points) - 1))}
         return
+    # The region with the terminals' exact patches keeps the radius, not just the route.
+    assert overlap_area(free.region, squares) < 1e-9
+    if radius > 0:
+        assert clearance(free.region, squares) >= radius - TOL
     path = np.asarray(plan.path, dtype=float)
     if len(path) >= 2:
         assert clearance(shapely.LineString(path), squares) >= radius - TOL
-        assert not shapely.intersects(shapely.LineString(path), shapely.buffer(squares, -1e-9)).any()
+        assert not shapely.intersects(
+            shapely.LineString(path), shapely.buffer(squares, -1e-9)
+        ).any()
 
 
 def test_patched_terminals_get_the_same_distances_with_and_without_the_raster() -> None:
@@ -383,3 +390,62 @@ def points_in_cells(
     offset = rng.uniform(margin, 1.0 - margin, (count, 2))
     x, y = grid.to_map(picked[:, 0] + offset[:, 0], picked[:, 1] + offset[:, 1])
     return [(float(a), float(b)) for a, b in zip(x, y, strict=True)]
+
+
+def test_both_free_cells_of_a_corner_contact_hold_terminals_at_radius_zero() -> None:
+    # Issue 21, fault 8: one of the two free cells of a corner contact must be blocked, and
+    # with a terminal in each the second was refused ("no way out") though it lies in a free
+    # cell. Now its terminal gets an exact patch that keeps the contact closed.
+    rows = [".....", ".....", ".#...", "..#..", ".....", "....."]
+    grid = grid_from_rows(rows)
+    b, c = cell_center(grid, 2, 2), cell_center(grid, 3, 1)
+    instance = map_instance(grid, (0.5, 0.5), (0.5, 0.5), [b, c])
+    plan = solve(instance, solver="held-karp")
+    route = shapely.LineString(plan.path)
+    # Never through the point where the two blocked cells touch (x, y) = (2, 3).
+    assert route.distance(shapely.Point(2.0, 3.0)) > 0.05
+    squares = blocked_squares(grid)
+    assert not shapely.intersects(route, shapely.buffer(squares, -1e-9)).any()
+    # b to c goes round a blocked cell: at least the way round its far corner.
+    leg = solve(map_instance(grid, b, c, []), solver="held-karp")
+    assert leg.length > 2 * math.hypot(0.5, 1.5) - 1e-9
+
+
+def test_terminal_at_one_point_zero_one_radius_from_a_cell_corner_is_accepted() -> None:
+    # Issue 21, fault 8: the patch's circumscribed fans stand 2% beyond the radius at corners,
+    # so a task 1.01 r from a single blocked cell's corner was refused as "too narrow". The
+    # angles are those of the fans' vertices (11.25 degrees off a tangent point).
+    state = np.full((40, 40), FREE, dtype=np.uint8)
+    state[20, 20] = OCCUPIED
+    grid = grid_from_state(state, resolution=0.05)
+    radius = 0.2
+    corner = np.array(grid.to_map(np.array(20.0), np.array(21.0)))  # the cell's top-right
+    squares = blocked_squares(grid)
+    for angle in (math.pi / 16, 3 * math.pi / 16, 5 * math.pi / 16):
+        task = corner + 1.01 * radius * np.array([math.cos(angle), math.sin(angle)])
+        instance = map_instance(grid, (0.3, 0.3), (0.3, 0.3), [tuple(task)], robot_radius=radius)
+        plan = solve(instance, solver="held-karp")
+        assert clearance(shapely.LineString(plan.path), squares) >= radius - TOL
+
+
+def test_terminal_at_exactly_the_radius_from_a_cell_edge_is_accepted() -> None:
+    state = np.full((20, 20), FREE, dtype=np.uint8)
+    state[10, 10] = OCCUPIED
+    grid = grid_from_state(state, resolution=0.125)
+    # The cell spans x in [1.25, 1.375]; 0.3 to its right, level with its middle: exactly r.
+    task = (1.375 + 0.3, 2.5 - 10.5 * 0.125)
+    instance = map_instance(grid, (0.6, 0.6), (0.6, 0.6), [task], robot_radius=0.3)
+    plan = solve(instance, solver="held-karp")
+    assert clearance(shapely.LineString(plan.path), blocked_squares(grid)) >= 0.3 - TOL
+
+
+def test_terminal_next_to_a_corner_contact_is_refused_for_that_reason() -> None:
+    rows = [".....", ".#...", "..#..", "....."]
+    grid = grid_from_rows(rows)
+    # The blocked cells touch at (2, 2); task 0 keeps cell (1, 2) free, so cell (2, 1) is
+    # blocked to close the contact, and task 1 there, 0.03 from the contact, gets a patch that
+    # leaves out a small square round the contact: the refusal names it.
+    tasks = [(2.5, 2.5), (1.98, 1.98)]
+    instance = map_instance(grid, (0.5, 0.5), (0.5, 0.5), tasks)
+    with pytest.raises(InstanceError, match=r"task 1 at \(1.98, 1.98\) lies .*touch at a corner"):
+        build_free_space(instance)

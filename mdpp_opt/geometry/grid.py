@@ -144,6 +144,14 @@ def grid_free_space(
         names = labels or tuple(f"terminal {i}" for i in range(len(points)))
         patched = _check_terminal_cells(grid, raw_blocked, blocked, points, names, robot_radius)
     _separate_corner_contacts(blocked, _terminal_cells(points, blocked.shape))
+    if points is not None:
+        # Both free cells of a corner contact may hold terminals; one of them had to be
+        # blocked, and its terminals (clear of every blocked square) get an exact patch too.
+        patched += [
+            k
+            for k, point in enumerate(points)
+            if k not in patched and _free_cell_of(point, blocked) is None
+        ]
     from scipy import ndimage
 
     component, count = ndimage.label(~blocked)
@@ -162,9 +170,9 @@ def grid_free_space(
                 labels_under = {int(component[cell])} if cell is not None else set()
             if not labels_under:
                 raise InstanceError(
-                    f"{_where(grid, terminals[index], names[index])} has no way out on map "
-                    f"{grid.name}: the free space around it is too narrow for the robot "
-                    f"(radius {robot_radius:g}), or blocked cells touch at a corner there",
+                    _no_way_out(
+                        grid, terminals[index], names[index], robot_radius, index in patches
+                    ),
                     names[index],
                 )
             reach.append(labels_under)
@@ -405,7 +413,7 @@ def _terminal_patch(
             _beyond_tangents(window, ii, jj, point, radius_cells),
         )
     else:
-        contacts = _corner_contacts(raw_blocked[i0:i1, j0:j1]) + (i0, j0)
+        contacts = _corner_contacts(raw_blocked[i0:i1, j0:j1]) + np.array([i0, j0])
         closing = shapely.box(
             contacts[:, 1] - CONTACT_GAP,
             -contacts[:, 0] - CONTACT_GAP,
@@ -552,6 +560,31 @@ def _nearest_blocked(
     else:
         kind = "an occupied cell" if grid.state[r, c] == OCCUPIED else "an unknown cell"
     return float(dist[k]) * grid.resolution, kind
+
+
+def _no_way_out(
+    grid: OccupancyGrid, xy: np.ndarray, name: str, robot_radius: float, patched: bool
+) -> str:
+    """The true reason a terminal that keeps the radius from every blocked cell is refused.
+
+    ``patched`` says whether it got a patch at all (see :func:`_terminal_patch`).
+    """
+    where = _where(grid, xy, name)
+    if not patched:
+        # Only at radius 0, next to a point where two blocked squares touch: the square left
+        # out there (CONTACT_GAP) holds it.
+        return (
+            f"{where} lies within {CONTACT_GAP:g} of a cell of a point where blocked cells of "
+            f"map {grid.name} touch at a corner: that gap has zero width and is closed to "
+            "every robot"
+        )
+    reach = math.ceil(robot_radius / grid.resolution) + 2
+    return (
+        f"{where} has no way out on map {grid.name}: the space around it that keeps the robot "
+        f"radius {robot_radius:g} meets none of the cells the grid leaves free for the robot "
+        f"within {reach} cells (the grid blocks every cell any point of which is nearer than "
+        "the radius to a blocked cell, and one free cell where blocked cells touch at a corner)"
+    )
 
 
 def _origin(label: str) -> str:
