@@ -449,3 +449,52 @@ def test_terminal_next_to_a_corner_contact_is_refused_for_that_reason() -> None:
     instance = map_instance(grid, (0.5, 0.5), (0.5, 0.5), tasks)
     with pytest.raises(InstanceError, match=r"task 1 at \(1.98, 1.98\) lies .*touch at a corner"):
         build_free_space(instance)
+
+
+def _contact_chain(rows: int, cols: int) -> np.ndarray:
+    """Chains of cells where closing one corner contact makes the next, one block row up."""
+    state = np.full((rows, cols), FREE, dtype=np.uint8)
+    for j in range(1, cols - 3, 4):
+        state[rows - 2, j + 1] = OCCUPIED
+        for i in range(rows - 3, 0, -2):
+            state[i, j] = OCCUPIED
+            state[i - 1, j + 2] = OCCUPIED
+    return state
+
+
+def _corner_contacts_left(mask: np.ndarray) -> int:
+    a, b, c, d = mask[:-1, :-1], mask[:-1, 1:], mask[1:, :-1], mask[1:, 1:]
+    return int(np.count_nonzero((a & d & ~b & ~c) | (b & c & ~a & ~d)))
+
+
+def test_corner_contact_chain_is_separated_in_one_pass() -> None:
+    # Issue 21, fault 7: rounds over the whole grid, each closing the contacts the previous
+    # made, took rows - 3 rounds on this chain (6.9 s at 800 x 800 on the shared machine).
+    import time
+
+    from mdpp_opt.geometry.grid import _separate_corner_contacts
+
+    state = _contact_chain(800, 800)
+    blocked = np.pad(state != FREE, 1, constant_values=True)
+    before = int(blocked.sum())
+    started = time.perf_counter()
+    _separate_corner_contacts(blocked, None)
+    seconds = time.perf_counter() - started
+    assert _corner_contacts_left(blocked) == 0
+    # One cell per link of each chain: the upper free cell of every contact in turn.
+    links = sum(len(range(800 - 3, 0, -2)) * 2 for _ in range(1, 800 - 3, 4))
+    assert int(blocked.sum()) - before == links
+    assert seconds < 1.5
+
+
+def test_corner_contact_chain_near_a_terminal_is_separated_too() -> None:
+    # A terminal in an upper free cell sends the separation down a row; it still ends clean.
+    from mdpp_opt.geometry.grid import _separate_corner_contacts
+
+    state = _contact_chain(40, 40)
+    blocked = np.pad(state != FREE, 1, constant_values=True)
+    terminals = np.zeros_like(blocked)
+    terminals[20:24, 2:4] = True
+    _separate_corner_contacts(blocked, terminals)
+    assert _corner_contacts_left(blocked) == 0
+    assert not (blocked & terminals & ~np.pad(state != FREE, 1, constant_values=True)).any()

@@ -272,25 +272,49 @@ def _inflate(blocked: np.ndarray, radius_cells: float) -> np.ndarray:
 
 
 def _separate_corner_contacts(blocked: np.ndarray, terminal_cells: np.ndarray | None) -> None:
-    """Block one free cell of every 2 x 2 block whose blocked cells touch only at a corner."""
-    for _ in range(blocked.size):
-        a, b = blocked[:-1, :-1], blocked[:-1, 1:]
-        c, d = blocked[1:, :-1], blocked[1:, 1:]
-        falling = a & d & ~b & ~c  # blocked top-left and bottom-right
-        rising = b & c & ~a & ~d  # blocked top-right and bottom-left
-        if not (falling.any() or rising.any()):
-            return
-        for pattern, first, second in ((falling, (0, 1), (1, 0)), (rising, (0, 0), (1, 1))):
-            i, j = np.nonzero(pattern)
-            if not len(i):
-                continue
-            fi, fj = i + first[0], j + first[1]
-            if terminal_cells is not None:
-                # Keep a terminal's own cell free when the other one will do.
-                holds = terminal_cells[fi, fj]
-                fi = np.where(holds, i + second[0], fi)
-                fj = np.where(holds, j + second[1], fj)
-            blocked[fi, fj] = True
+    """Block one free cell of every 2 x 2 block whose blocked cells touch only at a corner.
+
+    The cell blocked is the block's upper free cell (the lower one when a terminal holds the
+    upper). Blocking an upper cell can make a new contact only in the block row above (a
+    lower one, only in the row below), so the block rows are swept from the bottom up, each
+    once, and a row is visited again only when a cell next to a terminal was blocked below it:
+    ``O(rows + 8 t rows)`` row operations for ``t`` terminal cells, and a single sweep
+    without terminals, where repeating whole-grid rounds took one round per link of a chain
+    of contacts (``rows`` rounds on a crafted chain).
+    """
+    import heapq
+
+    a, b = blocked[:-1, :-1], blocked[:-1, 1:]
+    c, d = blocked[1:, :-1], blocked[1:, 1:]
+    rows_with = np.unique(np.nonzero((a & d & ~b & ~c) | (b & c & ~a & ~d))[0])
+    pending = [-int(i) for i in rows_with]  # a max-heap of block rows: the lowest first
+    heapq.heapify(pending)
+    queued = set(rows_with.tolist())
+    last = blocked.shape[0] - 2
+    while pending:
+        i = -heapq.heappop(pending)
+        queued.discard(i)
+        top, bottom = blocked[i], blocked[i + 1]
+        a, b, c, d = top[:-1], top[1:], bottom[:-1], bottom[1:]
+        falling = np.flatnonzero(a & d & ~b & ~c)  # blocked top-left and bottom-right
+        rising = np.flatnonzero(b & c & ~a & ~d)  # blocked top-right and bottom-left
+        if not (len(falling) or len(rising)):
+            continue
+        # Upper free cell: top-right of a falling contact, top-left of a rising one.
+        upper = np.concatenate([falling + 1, rising])
+        lower = np.concatenate([falling, rising + 1])
+        low = np.zeros(len(upper), bool)
+        if terminal_cells is not None:
+            # Keep a terminal's own cell free when the other one will do.
+            low = terminal_cells[i, upper]
+        top[upper[~low]] = True
+        bottom[lower[low]] = True
+        # Look at this row again too (two contacts may share a block), and at the rows the
+        # new cells can touch.
+        for row, needed in ((i, True), (i - 1, (~low).any()), (i + 1, low.any())):
+            if needed and 0 <= row <= last and row not in queued:
+                queued.add(row)
+                heapq.heappush(pending, -row)
 
 
 # --- terminals ----------------------------------------------------------------------------
