@@ -190,6 +190,40 @@ def test_simplification_never_cuts_off_a_protected_point() -> None:
     assert shapely.Polygon(kept[0]).covers(shapely.Point(notch[0]))
 
 
+def test_simplification_never_cuts_a_one_cell_corridor() -> None:
+    # Issue 21, fault 4: chords of two rings met across a one-cell corridor; the repair
+    # (intersection with the exact outline) then cut the free space in two, 27 of 125 cells
+    # lost, and the task at (12.5, 2.5) was refused as unreachable.
+    rows = [
+        "...##..#..#.#.",
+        "...#..#.....#.",
+        ".##....#.##...",
+        "..#........#..",
+        "#..#...#...#.#",
+        "#...##...#....",
+        "...........#..",
+        ".....#......#.",
+        "...##....#.#.#",
+        "......#.###...",
+        "#.#.###..##.##",
+        "#..#...#.....#",
+        "#......#......",
+        "###.##....#...",
+    ]
+    grid = grid_from_rows(rows)
+    start, task = cell_center(grid, 6, 5), cell_center(grid, 11, 12)
+    instance = map_instance(grid, start, start, [task])
+    free = build_free_space(instance)
+    assert isinstance(free.region, shapely.Polygon)
+    assert free.region.covers(shapely.Point(task))
+    assert np.isfinite(distance_matrix(instance).distances).all()
+    alone = grid_free_space(grid)
+    pieces = list(getattr(alone.region, "geoms", [alone.region]))
+    for part in getattr(alone.exact, "geoms", [alone.exact]):
+        assert sum(part.covers(p.representative_point()) for p in pieces) <= 1
+    assert alone.stats.reverted > 0
+
+
 def test_reachable_cells_is_the_largest_component() -> None:
     grid = grid_from_rows(["..#....", "..#....", "..#...."])
     mask = reachable_cells(grid)
@@ -227,6 +261,10 @@ def test_simplified_free_space_stays_clear_of_every_blocked_cell(
         assert clearance(free.region, squares) >= radius - TOL
     # Never more free space than the exact outline, and at most the error bound less of it.
     assert free.region.difference(free.exact).area < 1e-9
+    # Simplification never splits a component (it may drop one a few cells across).
+    pieces = list(getattr(free.region, "geoms", [free.region]))
+    for part in getattr(free.exact, "geoms", [free.exact]):
+        assert sum(part.covers(p.representative_point()) for p in pieces) <= 1
     assert free.stats.vertices_after <= free.stats.vertices_before
 
 

@@ -70,6 +70,7 @@ class ExtractionStats:
     reflex_after: int
     seconds: float
     repaired: bool = False
+    reverted: int = 0
 
     def as_dict(self) -> dict[str, int | float | bool]:
         return dict(self.__dict__)
@@ -189,8 +190,8 @@ def grid_free_space(
         keep = component > 0
     rings, ring_labels = trace_rings(keep, component)
     protected = None if points is None else np.column_stack([points[:, 1], -points[:, 0]])
-    simplified = simplify_rings(rings, SIMPLIFY_DEPTH, protected)
-    shell = [_signed_area(ring) > 0 for ring in rings]
+    simplified, reverted = untangle_rings(rings, simplify_rings(rings, SIMPLIFY_DEPTH, protected))
+    shell = (_signed_areas(rings) > 0).tolist()
     exact = _polygons(grid, rings, ring_labels, shell)
     region = _polygons(grid, simplified, ring_labels, shell)
     if patches:
@@ -199,14 +200,12 @@ def grid_free_space(
         around = shapely.union_all([_to_map_frame(grid, p) for p in patches.values()])
         exact = _polygonal(shapely.union(exact, around))
         region = _polygonal(shapely.union(region, around))
+    # untangle_rings leaves simple rings that never meet, none in another's cut-off area: a
+    # valid polygon by construction, so GEOS's validity check (seconds on a speckled map of
+    # 40,000 holes) is not needed. The terminals' components are checked all the same.
     repaired = False
-    if not region.is_valid:
-        # Chords of different rings (or of one ring across a narrow gap) met: the outline is
-        # no longer a valid polygon. Intersecting with the exact outline keeps only what is
-        # truly free, whatever the crossing.
-        region = shapely.intersection(shapely.make_valid(region), exact)
-        region = _polygonal(region)
-        repaired = True
+    if terminals is not None:
+        region, repaired = _same_components(region, exact, terminals)
     stats = ExtractionStats(
         cells=int(state.size),
         occupied=int(np.count_nonzero(state == OCCUPIED)),
@@ -218,8 +217,9 @@ def grid_free_space(
         rings=len(rings),
         vertices_before=sum(len(r) for r in rings),
         vertices_after=sum(len(r) for r in simplified),
-        reflex_before=sum(_reflex_count(r) for r in rings),
-        reflex_after=sum(_reflex_count(r) for r in simplified),
+        reverted=reverted,
+        reflex_before=_reflex_total(rings),
+        reflex_after=_reflex_total(simplified),
         seconds=time.perf_counter() - started,
         repaired=repaired,
     )
@@ -668,23 +668,26 @@ def trace_rings(
     cell_i = np.where(east | (vertical & ~south), vi, vi + 1)
     cell_j = np.where(east | south, vj + 1, vj)
     labels = component[cell_i, cell_j] if component is not None else np.zeros(count, int)
-    seen = np.zeros(count, bool)
+    seen = bytearray(count)
     successor_list = successor.tolist()
-    rings: list[np.ndarray] = []
-    ring_labels: list[int] = []
+    walk: list[int] = []
+    heads: list[int] = []
     for first in range(count):
         if seen[first]:
             continue
-        walk = [first]
-        at = successor_list[first]
-        while at != first:
+        heads.append(len(walk))
+        at = first
+        while True:
             walk.append(at)
+            seen[at] = 1
             at = successor_list[at]
-        order = np.asarray(walk)
-        seen[order] = True
-        rings.append(np.column_stack([xs[order], ys[order]]))
-        ring_labels.append(int(labels[first]))
-    return rings, ring_labels
+            if at == first:
+                break
+    order = np.asarray(walk)
+    corners = np.column_stack([xs[order], ys[order]])
+    bounds = [*heads, len(walk)]
+    rings = [corners[bounds[k] : bounds[k + 1]] for k in range(len(heads))]
+    return rings, labels[order[heads]].astype(int).tolist()
 
 
 def simplify_rings(
@@ -707,20 +710,26 @@ def simplify_rings(
         from scipy.spatial import cKDTree
 
         tree = cKDTree(protected)
-    pieces, firsts, lasts, spans = [], [], [], []
-    offset = 0
-    for ring in rings:
-        n = len(ring)
-        far = int(np.argmax(np.sum((ring - ring[0]) ** 2, axis=1)))
-        pieces.extend([ring, ring[:1]])
-        firsts += [offset, offset + far]
-        lasts += [offset + far, offset + n]
-        spans.append((offset, n))
-        offset += n + 1
-    points = np.concatenate(pieces)
+    # Every ring followed by a copy of its first vertex, all in one array.
+    lengths = np.array([len(r) for r in rings], dtype=np.int64)
+    offsets = np.concatenate([[0], np.cumsum(lengths + 1)[:-1]])
+    flat = np.concatenate(rings)
+    ring_of = np.repeat(np.arange(len(rings)), lengths)
+    points = np.empty((len(flat) + len(rings), 2))
+    slot = np.arange(len(flat)) + ring_of  # each ring shifted by the copies before it
+    points[slot] = flat
+    points[offsets + lengths] = flat[offsets - np.arange(len(rings))]
+    # The vertex farthest from the first one (the first of equals), per ring.
+    far_d = np.sum((flat - points[offsets][ring_of]) ** 2, axis=1)
+    starts = offsets - np.arange(len(rings))
+    best = np.maximum.reduceat(far_d, starts)
+    local = np.arange(len(flat)) - starts[ring_of]
+    far = np.minimum.reduceat(np.where(far_d == best[ring_of], local, len(flat)), starts)
     keep = np.zeros(len(points), bool)
-    a, b = np.asarray(firsts), np.asarray(lasts)
+    a = np.concatenate([offsets, offsets + far])
+    b = np.concatenate([offsets + far, offsets + lengths])
     keep[a] = keep[b] = True
+    spans = list(zip(offsets.tolist(), lengths.tolist(), strict=True))
     while len(a):
         inner = b - a - 1
         open_ = inner > 0
@@ -757,11 +766,143 @@ def simplify_rings(
     return [points[o : o + n][keep[o : o + n]] for o, n in spans]
 
 
-def _reflex_count(ring: np.ndarray) -> int:
-    """Vertices where the ring turns right: free-space corners a shortest path can bend at."""
-    if len(ring) < 3:
+def untangle_rings(
+    rings: list[np.ndarray], simplified: list[np.ndarray]
+) -> tuple[list[np.ndarray], int]:
+    """The simplified rings, with the exact outline back wherever simplification tangled them.
+
+    Exact rings are simple and never touch one another (corner contacts are separated). A
+    simplified ring goes back to its exact outline when it is not simple (its chords met
+    across a narrow gap), when it meets another ring (chords of two rings across a one-cell
+    corridor: the corridor would be cut), or when another ring lies in the area its chords cut
+    off. The rest then form a valid polygon with the topology of the exact one: every
+    component stays one piece, so no corridor is cut and no terminal cut off. Repeated until
+    none is left (an exact ring put back may meet another's chord), at most once per ring.
+
+    Returns
+    -------
+    tuple
+        The rings, and how many went back to their exact outline.
+    """
+    current = list(simplified)
+    changed = np.array([len(c) < len(r) for r, c in zip(rings, simplified, strict=True)])
+    if not changed.any():
+        return current, 0
+    exact_lines = _linear_rings(rings)
+    lines = exact_lines.copy()
+    usable = np.array([len(c) >= 3 for c in current])
+    # A shell flattened to a line is dropped (a component of a few cells, no terminal).
+    lines[~usable] = None
+    moved = np.flatnonzero(changed & usable)
+    if len(moved):
+        lines[moved] = _linear_rings([current[k] for k in moved])
+    firsts = shapely.points(np.asarray([r[0] for r in rings]))
+    reverted = 0
+    for _ in range(len(rings)):
+        moved = np.flatnonzero(changed & usable)
+        if not len(moved):
+            break
+        mine = lines[moved]
+        bad = set(moved[~shapely.is_simple(mine)].tolist())
+        kept = np.flatnonzero(usable)
+        left, right = shapely.STRtree(lines[kept]).query(mine, predicate="intersects")
+        other = kept[right]
+        cross = moved[left] != other
+        bad.update(moved[left[cross]].tolist())
+        bad.update(k for k in other[cross].tolist() if changed[k])
+        if not bad:
+            # The rings are simple and apart now: their cut-off areas are polygons, and a
+            # ring wholly inside one of them has its first vertex (kept by simplification)
+            # there.
+            bays = shapely.symmetric_difference(
+                shapely.polygons(mine), shapely.polygons(exact_lines[moved])
+            )
+            point, bay = shapely.STRtree(bays).query(firsts[kept], predicate="within")
+            inside = kept[point] != moved[bay]
+            bad = set(moved[bay[inside]].tolist())
+        if not bad:
+            break
+        for k in bad:
+            current[k] = rings[k]
+            lines[k] = exact_lines[k]
+            changed[k] = False
+        reverted += len(bad)
+    return current, reverted
+
+
+def _linear_rings(rings: list[np.ndarray]) -> np.ndarray:
+    """Closed rings as an array of LinearRings, built in one call."""
+    coords = np.concatenate(rings)
+    index = np.repeat(np.arange(len(rings)), [len(r) for r in rings])
+    return shapely.linearrings(coords, indices=index)
+
+
+def _same_components(
+    region: BaseGeometry, exact: BaseGeometry, terminals: np.ndarray
+) -> tuple[BaseGeometry, bool]:
+    """``region``, with a component of ``exact`` put back whole where the terminals in it do
+    not all lie in one piece of ``region``: a guard, as :func:`untangle_rings` keeps the
+    topology and the terminals' patches join both alike.
+
+    Returns
+    -------
+    tuple
+        The region, and whether any component was put back.
+    """
+    exact_parts = list(getattr(exact, "geoms", [exact]))
+    region_parts = list(getattr(region, "geoms", [region]))
+    points = shapely.points(np.asarray(terminals, dtype=float))
+
+    def holders(parts: list[BaseGeometry]) -> np.ndarray:
+        """``(parts, terminals)``: which part holds which terminal (prepared, vectorised:
+        a part may have tens of thousands of holes and there may be as many terminals)."""
+        held = np.zeros((len(parts), len(points)), bool)
+        for k, part in enumerate(parts):
+            shapely.prepare(part)
+            held[k] = shapely.intersects(part, points)
+        return held
+
+    in_exact, in_region = holders(exact_parts), holders(region_parts)
+    wrong = []
+    for e, mine in enumerate(in_exact):
+        if not mine.any():
+            continue
+        # One piece of the region must hold every terminal of this component.
+        if not in_region[:, mine].all(axis=1).any():
+            wrong.append(e)
+    if not wrong:
+        return region, False
+    inside = shapely.STRtree(np.asarray(exact_parts, dtype=object)).query(
+        shapely.point_on_surface(np.asarray(region_parts, dtype=object)), predicate="within"
+    )
+    drop = set(inside[0][np.isin(inside[1], wrong)].tolist())
+    kept = [p for k, p in enumerate(region_parts) if k not in drop]
+    return _polygonal(shapely.union_all([*kept, *(exact_parts[e] for e in wrong)])), True
+
+
+def _neighbours(rings: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """All rings' vertices concatenated, and for each the index of its ring predecessor and
+    successor (cyclically within its ring)."""
+    lengths = np.array([len(r) for r in rings], dtype=np.int64)
+    points = np.concatenate(rings) if rings else np.empty((0, 2))
+    starts = np.concatenate([[0], np.cumsum(lengths)[:-1]]) if len(lengths) else lengths
+    index = np.arange(len(points))
+    nxt, prv = index + 1, index - 1
+    occupied = lengths > 0
+    ends = (starts + lengths - 1)[occupied]
+    nxt[ends] = starts[occupied]
+    prv[starts[occupied]] = ends
+    return points, prv, nxt
+
+
+def _reflex_total(rings: list[np.ndarray]) -> int:
+    """Vertices where a ring turns right: free-space corners a shortest path can bend at
+    (rings of fewer than three vertices have none)."""
+    rings = [r for r in rings if len(r) >= 3]
+    if not rings:
         return 0
-    before, after = ring - np.roll(ring, 1, axis=0), np.roll(ring, -1, axis=0) - ring
+    points, prv, nxt = _neighbours(rings)
+    before, after = points - points[prv], points[nxt] - points
     turn = before[:, 0] * after[:, 1] - before[:, 1] * after[:, 0]
     return int(np.count_nonzero(turn < 0))
 
@@ -774,11 +915,16 @@ def _polygons(
     ``shell`` says which rings are exteriors (counter-clockwise before simplification, which may
     have flattened a small one).
     """
+    if not rings:
+        return shapely.MultiPolygon()
+    points = np.concatenate(rings)
+    # Planar (x, y) = (j, -i), padded: lattice (i, j) of the image is (-y - 1, x - 1).
+    x, y = grid.to_map(-points[:, 1] - 1.0, points[:, 0] - 1.0)
+    coords_all = np.column_stack([x, y])
+    ends = np.cumsum([len(r) for r in rings]).tolist()
+    moved = [coords_all[e - len(r) : e] for r, e in zip(rings, ends, strict=True)]
     by_label: dict[int, tuple[list[np.ndarray], list[np.ndarray]]] = {}
-    for ring, label, outer in zip(rings, labels, shell, strict=True):
-        # Planar (x, y) = (j, -i), padded: lattice (i, j) of the image is (-y - 1, x - 1).
-        x, y = grid.to_map(-ring[:, 1] - 1.0, ring[:, 0] - 1.0)
-        coords = np.column_stack([x, y])
+    for coords, label, outer in zip(moved, labels, shell, strict=True):
         shells, holes = by_label.setdefault(label, ([], []))
         (shells if outer else holes).append(coords)
     polygons = []
@@ -790,7 +936,8 @@ def _polygons(
             # terminal's: chords never cut near terminals).
             continue
         if len(shells) == 1:
-            polygons.append(shapely.Polygon(shells[0], holes))
+            inner = _linear_rings(holes) if holes else None
+            polygons.append(shapely.polygons(_linear_rings(shells)[0], holes=inner))
         else:  # cannot happen for one component; keep whatever the rings say
             polygons.extend(shapely.Polygon(s) for s in shells)
     if len(polygons) == 1:
@@ -798,9 +945,15 @@ def _polygons(
     return shapely.MultiPolygon(polygons)
 
 
-def _signed_area(ring: np.ndarray) -> float:
-    x, y = ring[:, 0], ring[:, 1]
-    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+def _signed_areas(rings: list[np.ndarray]) -> np.ndarray:
+    """Signed area of every ring (positive: counter-clockwise)."""
+    if not rings:
+        return np.empty(0)
+    points, _, nxt = _neighbours(rings)
+    x, y = points[:, 0], points[:, 1]
+    twice = x * y[nxt] - x[nxt] * y
+    ring_of = np.repeat(np.arange(len(rings)), [len(r) for r in rings])
+    return 0.5 * np.bincount(ring_of, weights=twice, minlength=len(rings))
 
 
 def _polygonal(geometry: BaseGeometry) -> BaseGeometry:
