@@ -7,6 +7,7 @@ Cells are 1 m unless a test says otherwise; grids are drawn as text, top row fir
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -398,7 +399,6 @@ def test_patched_terminals_get_the_same_distances_with_and_without_the_raster() 
     # Cells of 0.5 m, radius 0.2: terminals 0.25 from two walls sit in cells the grid's
     # inflation blocks; their exact patches reach into those cells, which the visibility
     # graph's raster test must therefore not count as blocked.
-    from dataclasses import replace
 
     from mdpp_opt.geometry.distances import terminal_distances
 
@@ -536,3 +536,21 @@ def test_corner_contact_chain_near_a_terminal_is_separated_too() -> None:
     _separate_corner_contacts(blocked, terminals)
     assert _corner_contacts_left(blocked) == 0
     assert not (blocked & terminals & ~np.pad(state != FREE, 1, constant_values=True)).any()
+
+
+@pytest.mark.parametrize("offset", [0.0, 1e-13])
+def test_extra_obstacle_touching_a_blocked_cell_at_a_corner_is_a_wall(offset: float) -> None:
+    # Issue 21, fault 10: the extra obstacle (3..4) x (2..3) touches the blocked cell
+    # (2..3) x (3..4) at (3, 3), a gap of zero width (or of rounding), and a point robot went
+    # straight through it, as it may not between two blocked cells.
+    grid = grid_from_rows(["......", "......", "..#...", "......", "......", "......"])
+    obstacle = ((3 + offset, 2.0), (4.0, 2.0), (4.0, 3 - offset), (3 + offset, 3 - offset))
+    instance = replace(map_instance(grid, (2.5, 2.5), (3.5, 3.5), []), obstacles=(obstacle,))
+    free = build_free_space(instance)
+    route = shapely.LineString(solve(instance, solver="held-karp").path)
+    assert route.distance(shapely.Point(3.0, 3.0)) > 1e-9
+    assert route.length > math.sqrt(2) + 0.5
+    # The region stays out of the obstacle and the cell, as before.
+    squares = blocked_squares(grid)
+    assert overlap_area(free.region, squares) < 1e-9
+    assert free.region.intersection(shapely.Polygon(obstacle)).area < 1e-12

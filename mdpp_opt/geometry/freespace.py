@@ -154,6 +154,8 @@ def build_free_space(instance: Instance) -> FreeSpace:
     else:
         workspace = _enclosing_box(instance, extent, radius)
     region = shapely.normalize(workspace.difference(blocked))
+    if grid_region is not None and pieces:
+        region = _close_contacts(region, workspace, blocked, tolerance)
     region = _oriented(region, tolerance)
     tester = region.buffer(tolerance, join_style="mitre")
     shapely.prepare(tester)
@@ -352,6 +354,29 @@ def _grid_region(instance: Instance) -> tuple[BaseGeometry, Raster]:
     transform = np.column_stack([along_x, along_y, origin + 1.0])
     raster = Raster(extracted.blocked, transform, grid.resolution)
     return extracted.region, raster
+
+
+def _close_contacts(
+    region: BaseGeometry, workspace: BaseGeometry, blocked: BaseGeometry, tolerance: float
+) -> BaseGeometry:
+    """``region`` without the zero-width gaps between the extra obstacles and the grid's
+    blocked cells (or the boundary): a map's rule is that no robot passes where two blocked
+    things touch (``models/grid.md``, step 2, for cells touching cells).
+
+    Where an obstacle (inflated by the radius) comes within ``gap`` =
+    :data:`MIN_WIDTH_TOLERANCES` tolerances of the workspace's outline, the free space within
+    ``gap`` of that stretch of outline is taken out. A point contact (or one off by rounding:
+    a corner typed as ``3.0`` against a cell corner at ``3.0000000000000004``) becomes a wall
+    ``gap`` thick, far more than the tolerance the visibility test allows; where an obstacle
+    crosses the outline, the corner there loses a sliver ``gap`` across. Nothing else moves.
+    """
+    gap = MIN_WIDTH_TOLERANCES * tolerance
+    outline = shapely.boundary(workspace)
+    near = shapely.intersection(outline, shapely.buffer(shapely.boundary(blocked), gap))
+    if near.is_empty:
+        return region
+    closing = shapely.buffer(near, gap, quad_segs=2)
+    return shapely.normalize(shapely.difference(region, closing))
 
 
 def _enclosing_box(instance: Instance, extent: float, radius: float) -> shapely.Polygon:
