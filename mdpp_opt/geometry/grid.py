@@ -814,12 +814,7 @@ def untangle_rings(
             # The rings are simple and apart now: their cut-off areas are polygons, and a
             # ring wholly inside one of them has its first vertex (kept by simplification)
             # there.
-            bays = shapely.symmetric_difference(
-                shapely.polygons(mine), shapely.polygons(exact_lines[moved])
-            )
-            point, bay = shapely.STRtree(bays).query(firsts[kept], predicate="within")
-            inside = kept[point] != moved[bay]
-            bad = set(moved[bay[inside]].tolist())
+            bad = _swallowing(mine, exact_lines[moved], moved, firsts, kept)
         if not bad:
             break
         for k in bad:
@@ -828,6 +823,31 @@ def untangle_rings(
             changed[k] = False
         reverted += len(bad)
     return current, reverted
+
+
+def _swallowing(
+    mine: np.ndarray, exact: np.ndarray, moved: np.ndarray, firsts: np.ndarray, kept: np.ndarray
+) -> set[int]:
+    """The rings ``moved`` (simplified ``mine``, exact ``exact``) whose cut-off area holds the
+    first vertex of another ring of ``kept``: inside one outline and not the other (rings that
+    do not meet). Point-in-polygon on prepared polygons: GEOS's overlay of a long ring with
+    its simplification (thousands of bays) takes seconds."""
+    simplified, original = shapely.polygons(mine), shapely.polygons(exact)
+    tree = shapely.STRtree(firsts[kept])
+    bad: set[int] = set()
+    for k, (a, b) in enumerate(zip(simplified, original, strict=True)):
+        near = np.union1d(tree.query(a), tree.query(b))
+        near = near[kept[near] != moved[k]]
+        if not len(near):
+            continue
+        xy = shapely.get_coordinates(firsts[kept[near]])
+        shapely.prepare(a)
+        shapely.prepare(b)
+        one = shapely.contains_xy(a, xy[:, 0], xy[:, 1])
+        other = shapely.contains_xy(b, xy[:, 0], xy[:, 1])
+        if (one != other).any():
+            bad.add(int(moved[k]))
+    return bad
 
 
 def _linear_rings(rings: list[np.ndarray]) -> np.ndarray:
