@@ -13,8 +13,9 @@ The steps, each on the whole grid at numpy speed (``models/grid.md`` writes them
 3. *Corner contacts*: where two blocked cells touch only at a corner, the robot may not pass
    between them (a zero-width gap; and a diagonal wall drawn as a staircase of cells would be
    porous otherwise). One of the two free cells of such a 2 x 2 pattern is blocked too (one
-   holding no terminal), repeated until none is left. After this, free cells connect through
-   edges only and every free-space outline is a simple ring.
+   holding no terminal), in one bottom-up sweep of the block rows. After this, free cells
+   connect through edges only and every free-space outline is a simple ring. A terminal
+   whose cells are blocked though it keeps the radius gets an exact patch of free space.
 4. *Reachable part*: the free cells are labelled (4-connected); only the start's component is
    kept, so walls, noise and unknown fans elsewhere never reach the visibility graph. A terminal
    in another component is named as unreachable.
@@ -27,8 +28,9 @@ The steps, each on the whole grid at numpy speed (``models/grid.md`` writes them
    :data:`SIMPLIFY_DEPTH` cells from it, and no terminal lies within reach of the free area it
    cuts off. Free space only ever shrinks, by at most that depth, so the obstacles still contain
    every blocked cell; staircases (ragged and diagonal walls) collapse to straight lines.
-   When chords of different rings meet (the polygon is not valid), the result is intersected
-   with the exact outline, which keeps it conservative by construction.
+   A simplified ring that is not simple, meets another ring, or cuts off the area another
+   ring lies in goes back to its exact outline (:func:`untangle_rings`), so the polygon is
+   valid with the exact one's topology: no corridor is cut, no component split.
 """
 
 from __future__ import annotations
@@ -70,7 +72,10 @@ class ExtractionStats:
     reflex_after: int
     seconds: float
     repaired: bool = False
+    """A component of the exact outline was put back whole (its terminals were not in one
+    piece of the simplified region)."""
     reverted: int = 0
+    """Rings kept exact because their simplification met or swallowed another ring."""
 
     def as_dict(self) -> dict[str, int | float | bool]:
         return dict(self.__dict__)
