@@ -780,14 +780,16 @@ def untangle_rings(
     simplified ring goes back to its exact outline when it is not simple (its chords met
     across a narrow gap), when it meets another ring (chords of two rings across a one-cell
     corridor: the corridor would be cut), or when another ring lies in the area its chords cut
-    off. The rest then form a valid polygon with the topology of the exact one: every
-    component stays one piece, so no corridor is cut and no terminal cut off. Repeated until
-    none is left (an exact ring put back may meet another's chord), at most once per ring.
+    off; only the stretches under the chords to blame go back when they can be found
+    (:func:`_restore_chords`), the whole ring otherwise. The rest then form a valid polygon
+    with the topology of the exact one: every component stays one piece, so no corridor is
+    cut and no terminal cut off. Repeated until none is left (a stretch put back may meet
+    another's chord); every round adds vertices, so it ends.
 
     Returns
     -------
     tuple
-        The rings, and how many went back to their exact outline.
+        The rings, and how many had stretches put back.
     """
     current = list(simplified)
     changed = np.array([len(c) < len(r) for r, c in zip(rings, simplified, strict=True)])
@@ -802,15 +804,16 @@ def untangle_rings(
     if len(moved):
         lines[moved] = _linear_rings([current[k] for k in moved])
     firsts = shapely.points(np.asarray([r[0] for r in rings]))
-    reverted = 0
-    for _ in range(len(rings)):
+    reverted: set[int] = set()
+    for _ in range(sum(len(r) for r in rings)):
         moved = np.flatnonzero(changed & usable)
         if not len(moved):
             break
         mine = lines[moved]
         bad = set(moved[~shapely.is_simple(mine)].tolist())
         kept = np.flatnonzero(usable)
-        left, right = shapely.STRtree(lines[kept]).query(mine, predicate="intersects")
+        tree = shapely.STRtree(lines[kept])
+        left, right = tree.query(mine, predicate="intersects")
         other = kept[right]
         cross = moved[left] != other
         bad.update(moved[left[cross]].tolist())
@@ -822,12 +825,62 @@ def untangle_rings(
             bad = _swallowing(mine, exact_lines[moved], moved, firsts, kept)
         if not bad:
             break
-        for k in bad:
-            current[k] = rings[k]
-            lines[k] = exact_lines[k]
-            changed[k] = False
-        reverted += len(bad)
-    return current, reverted
+        points_tree = shapely.STRtree(firsts[kept])
+        for k in sorted(bad):
+            ring = _restore_chords(rings[k], current[k], k, tree, kept, points_tree)
+            if len(ring) == len(current[k]):
+                # Only exact stretches to blame (a chord of the other ring's is): give up
+                # simplifying this one, so every round adds vertices and the loop ends.
+                ring = rings[k]
+            current[k] = ring
+            lines[k] = _linear_rings([ring])[0]
+            changed[k] = len(ring) < len(rings[k])
+            reverted.add(k)
+    return current, len(reverted)
+
+
+def _restore_chords(
+    ring: np.ndarray,
+    simple: np.ndarray,
+    index: int,
+    tree: shapely.STRtree,
+    kept: np.ndarray,
+    points_tree: shapely.STRtree,
+) -> np.ndarray:
+    """``simple`` (a simplification of ``ring``) with the exact vertices back under every chord
+    that meets another ring or a non-adjacent chord of its own, or whose cut-off area holds
+    another ring's first vertex; the exact ring when no chord is found to blame.
+
+    ``tree`` holds the current rings ``kept`` (ring ``index`` among them), ``points_tree``
+    their first vertices in the same order.
+    """
+    where = {(float(x), float(y)): k for k, (x, y) in enumerate(ring.tolist())}
+    at = np.array([where[(float(x), float(y))] for x, y in simple.tolist()])
+    n = len(simple)
+    ends = np.append(at[1:], len(ring))
+    chords = shapely.linestrings(np.stack([simple, np.roll(simple, -1, axis=0)], axis=1))
+    blame = np.zeros(n, bool)
+    # Chords meeting another ring.
+    c, r = tree.query(chords, predicate="intersects")
+    blame[c[kept[r] != index]] = True
+    # Chords meeting a chord of their own ring other than their two neighbours.
+    c1, c2 = shapely.STRtree(chords).query(chords, predicate="intersects")
+    gap = np.abs(c1 - c2)
+    blame[c1[(gap > 1) & (gap < n - 1)]] = True
+    # Chords whose cut-off area (the exact stretch closed by the chord) holds another ring.
+    cut = np.flatnonzero(ends - at > 1)
+    if len(cut):
+        closed = np.concatenate([ring, ring[:1]])
+        bays = shapely.polygons(_linear_rings([closed[at[k] : ends[k] + 1] for k in cut.tolist()]))
+        b, p = points_tree.query(bays, predicate="contains")
+        blame[cut[b[kept[p] != index]]] = True
+    if not blame.any():
+        return ring
+    keep = np.zeros(len(ring), bool)
+    keep[at] = True
+    for k in np.flatnonzero(blame).tolist():
+        keep[at[k] : ends[k]] = True
+    return ring[keep]
 
 
 def _swallowing(
