@@ -28,9 +28,10 @@ The steps, each on the whole grid at numpy speed (``models/grid.md`` writes them
    :data:`SIMPLIFY_DEPTH` cells from it, and no terminal lies within reach of the free area it
    cuts off. Free space only ever shrinks, by at most that depth, so the obstacles still contain
    every blocked cell; staircases (ragged and diagonal walls) collapse to straight lines.
-   A simplified ring that is not simple, meets another ring, or cuts off the area another
-   ring lies in goes back to its exact outline (:func:`untangle_rings`), so the polygon is
-   valid with the exact one's topology: no corridor is cut, no component split.
+   Where a simplified ring is not simple, meets another ring, or cuts off the area another
+   ring lies in, the exact stretch under the chords to blame goes back
+   (:func:`untangle_rings`), so the polygon is valid with the exact one's topology: no
+   corridor is cut, no component split.
 """
 
 from __future__ import annotations
@@ -75,7 +76,7 @@ class ExtractionStats:
     """A component of the exact outline was put back whole (its terminals were not in one
     piece of the simplified region)."""
     reverted: int = 0
-    """Rings kept exact because their simplification met or swallowed another ring."""
+    """Rings with exact stretches put back because their chords met or cut off a ring."""
 
     def as_dict(self) -> dict[str, int | float | bool]:
         return dict(self.__dict__)
