@@ -7,6 +7,7 @@ Cells are 1 m unless a test says otherwise; grids are drawn as text, top row fir
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -190,6 +191,40 @@ def test_simplification_never_cuts_off_a_protected_point() -> None:
     assert shapely.Polygon(kept[0]).covers(shapely.Point(notch[0]))
 
 
+def test_simplification_never_cuts_a_one_cell_corridor() -> None:
+    # Issue 21, fault 4: chords of two rings met across a one-cell corridor; the repair
+    # (intersection with the exact outline) then cut the free space in two, 27 of 125 cells
+    # lost, and the task at (12.5, 2.5) was refused as unreachable.
+    rows = [
+        "...##..#..#.#.",
+        "...#..#.....#.",
+        ".##....#.##...",
+        "..#........#..",
+        "#..#...#...#.#",
+        "#...##...#....",
+        "...........#..",
+        ".....#......#.",
+        "...##....#.#.#",
+        "......#.###...",
+        "#.#.###..##.##",
+        "#..#...#.....#",
+        "#......#......",
+        "###.##....#...",
+    ]
+    grid = grid_from_rows(rows)
+    start, task = cell_center(grid, 6, 5), cell_center(grid, 11, 12)
+    instance = map_instance(grid, start, start, [task])
+    free = build_free_space(instance)
+    assert isinstance(free.region, shapely.Polygon)
+    assert free.region.covers(shapely.Point(task))
+    assert np.isfinite(distance_matrix(instance).distances).all()
+    alone = grid_free_space(grid)
+    pieces = list(getattr(alone.region, "geoms", [alone.region]))
+    for part in getattr(alone.exact, "geoms", [alone.exact]):
+        assert sum(part.covers(p.representative_point()) for p in pieces) <= 1
+    assert alone.stats.reverted > 0
+
+
 def test_reachable_cells_is_the_largest_component() -> None:
     grid = grid_from_rows(["..#....", "..#....", "..#...."])
     mask = reachable_cells(grid)
@@ -227,6 +262,10 @@ def test_simplified_free_space_stays_clear_of_every_blocked_cell(
         assert clearance(free.region, squares) >= radius - TOL
     # Never more free space than the exact outline, and at most the error bound less of it.
     assert free.region.difference(free.exact).area < 1e-9
+    # Simplification never splits a component (it may drop one a few cells across).
+    pieces = list(getattr(free.region, "geoms", [free.region]))
+    for part in getattr(free.exact, "geoms", [free.exact]):
+        assert sum(part.covers(p.representative_point()) for p in pieces) <= 1
     assert free.stats.vertices_after <= free.stats.vertices_before
 
 
@@ -283,11 +322,83 @@ def test_terminals_anywhere_clear_give_a_clear_plan_or_a_named_refusal(
         assert clearance(shapely.Point(point), squares) >= radius - TOL
 
 
+def test_route_from_a_terminal_near_the_patch_window_edge_keeps_the_radius() -> None:
+    # Issue 21, fault 1: the exact patch around a terminal spans its window, but only blocked
+    # squares near the terminal's own cell were subtracted, so near the window's edge it held
+    # free space 0.05 m from pixel (13, 20) although the radius is 0.2.
+    state = np.full((40, 40), FREE, dtype=np.uint8)
+    state[10, 10] = state[13, 20] = OCCUPIED
+    grid = grid_from_state(state, resolution=0.05, origin=(-12.5, 3.1, 0.0))
+
+    def at(i: float, j: float) -> tuple[float, float]:
+        x, y = grid.to_map(np.array(i), np.array(j))
+        return (float(x), float(y))
+
+    start = at(13.84, 13.84)
+    squares = blocked_squares(grid)
+    assert 0.2 < clearance(shapely.Point(start), squares) < 0.201
+    instance = map_instance(grid, start, start, [at(5, 19), at(24, 19)], robot_radius=0.2)
+    plan = solve(instance, solver="held-karp")
+    assert clearance(shapely.LineString(plan.path), squares) >= 0.2 - TOL
+
+
+@st.composite
+def near_wall_cases(draw: st.DrawFn) -> tuple[np.ndarray, float, list[tuple[float, float]]]:
+    """A random grid, a radius of up to four cells, and terminals each between ``r`` and
+    ``r + 1.5`` cells from the nearest blocked square (where the cell-level inflation is too
+    cautious and terminals get exact patches)."""
+    rows = draw(st.integers(4, 16))
+    cols = draw(st.integers(4, 16))
+    density = draw(st.sampled_from([0.03, 0.1, 0.25]))
+    radius = draw(st.sampled_from([0.0, 0.3, 0.75, 1.6, 2.5, 4.0]))
+    count = draw(st.integers(2, 4))
+    rng = np.random.default_rng(draw(st.integers(0, 2**31 - 1)))
+    state = np.where(rng.random((rows, cols)) < density, OCCUPIED, FREE).astype(np.uint8)
+    ii, jj = np.nonzero(np.pad(state != FREE, 1, constant_values=True))
+    ii, jj = ii - 1.0, jj - 1.0
+    candidates = rng.uniform(0.0, 1.0, (4000, 2)) * (rows, cols)
+    di = np.maximum(np.maximum(ii - candidates[:, :1], candidates[:, :1] - ii - 1), 0)
+    dj = np.maximum(np.maximum(jj - candidates[:, 1:], candidates[:, 1:] - jj - 1), 0)
+    gap = np.hypot(di, dj).min(axis=1)
+    chosen = candidates[(gap >= radius) & (gap <= radius + 1.5)][:count]
+    return state, radius, [(float(i), float(j)) for i, j in chosen]
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(near_wall_cases())
+def test_terminals_near_walls_give_a_clear_plan_or_a_named_refusal(
+    case: tuple[np.ndarray, float, list[tuple[float, float]]],
+) -> None:
+    state, radius, lattice = case
+    if len(lattice) < 2:
+        return
+    grid = grid_from_state(state, resolution=1.0, origin=(0.5, -1.0, 0.0))
+    x, y = grid.to_map(*np.asarray(lattice).T)
+    points = [(float(a), float(b)) for a, b in zip(x, y, strict=True)]
+    instance = map_instance(grid, points[0], points[0], points[1:], robot_radius=radius)
+    squares = blocked_squares(grid)
+    try:
+        free = build_free_space(instance)
+        plan = solve(instance, solver="held-karp")
+    except InstanceError as refused:
+        assert refused.element in {"start", *(f"task {i}" for i in range(len(points) - 1))}
+        return
+    # The region with the terminals' exact patches keeps the radius, not just the route.
+    assert overlap_area(free.region, squares) < 1e-9
+    if radius > 0:
+        assert clearance(free.region, squares) >= radius - TOL
+    path = np.asarray(plan.path, dtype=float)
+    if len(path) >= 2:
+        assert clearance(shapely.LineString(path), squares) >= radius - TOL
+        assert not shapely.intersects(
+            shapely.LineString(path), shapely.buffer(squares, -1e-9)
+        ).any()
+
+
 def test_patched_terminals_get_the_same_distances_with_and_without_the_raster() -> None:
     # Cells of 0.5 m, radius 0.2: terminals 0.25 from two walls sit in cells the grid's
     # inflation blocks; their exact patches reach into those cells, which the visibility
     # graph's raster test must therefore not count as blocked.
-    from dataclasses import replace
 
     from mdpp_opt.geometry.distances import terminal_distances
 
@@ -317,3 +428,154 @@ def points_in_cells(
     offset = rng.uniform(margin, 1.0 - margin, (count, 2))
     x, y = grid.to_map(picked[:, 0] + offset[:, 0], picked[:, 1] + offset[:, 1])
     return [(float(a), float(b)) for a, b in zip(x, y, strict=True)]
+
+
+def test_both_free_cells_of_a_corner_contact_hold_terminals_at_radius_zero() -> None:
+    # Issue 21, fault 8: one of the two free cells of a corner contact must be blocked, and
+    # with a terminal in each the second was refused ("no way out") though it lies in a free
+    # cell. Now its terminal gets an exact patch that keeps the contact closed.
+    rows = [".....", ".....", ".#...", "..#..", ".....", "....."]
+    grid = grid_from_rows(rows)
+    b, c = cell_center(grid, 2, 2), cell_center(grid, 3, 1)
+    instance = map_instance(grid, (0.5, 0.5), (0.5, 0.5), [b, c])
+    plan = solve(instance, solver="held-karp")
+    route = shapely.LineString(plan.path)
+    # Never through the point where the two blocked cells touch (x, y) = (2, 3).
+    assert route.distance(shapely.Point(2.0, 3.0)) > 0.05
+    squares = blocked_squares(grid)
+    assert not shapely.intersects(route, shapely.buffer(squares, -1e-9)).any()
+    # b to c goes round a blocked cell: at least the way round its far corner.
+    leg = solve(map_instance(grid, b, c, []), solver="held-karp")
+    assert leg.length > 2 * math.hypot(0.5, 1.5) - 1e-9
+
+
+def test_terminal_at_one_point_zero_one_radius_from_a_cell_corner_is_accepted() -> None:
+    # Issue 21, fault 8: the patch's circumscribed fans stand 2% beyond the radius at corners,
+    # so a task 1.01 r from a single blocked cell's corner was refused as "too narrow". The
+    # angles are those of the fans' vertices (11.25 degrees off a tangent point).
+    state = np.full((40, 40), FREE, dtype=np.uint8)
+    state[20, 20] = OCCUPIED
+    grid = grid_from_state(state, resolution=0.05)
+    radius = 0.2
+    corner = np.array(grid.to_map(np.array(20.0), np.array(21.0)))  # the cell's top-right
+    squares = blocked_squares(grid)
+    for angle in (math.pi / 16, 3 * math.pi / 16, 5 * math.pi / 16):
+        task = corner + 1.01 * radius * np.array([math.cos(angle), math.sin(angle)])
+        instance = map_instance(grid, (0.3, 0.3), (0.3, 0.3), [tuple(task)], robot_radius=radius)
+        plan = solve(instance, solver="held-karp")
+        assert clearance(shapely.LineString(plan.path), squares) >= radius - TOL
+
+
+def test_terminal_at_exactly_the_radius_from_a_cell_edge_is_accepted() -> None:
+    state = np.full((20, 20), FREE, dtype=np.uint8)
+    state[10, 10] = OCCUPIED
+    grid = grid_from_state(state, resolution=0.125)
+    # The cell spans x in [1.25, 1.375]; 0.3 to its right, level with its middle: exactly r.
+    task = (1.375 + 0.3, 2.5 - 10.5 * 0.125)
+    instance = map_instance(grid, (0.6, 0.6), (0.6, 0.6), [task], robot_radius=0.3)
+    plan = solve(instance, solver="held-karp")
+    assert clearance(shapely.LineString(plan.path), blocked_squares(grid)) >= 0.3 - TOL
+
+
+def test_terminal_next_to_a_corner_contact_is_refused_for_that_reason() -> None:
+    rows = [".....", ".#...", "..#..", "....."]
+    grid = grid_from_rows(rows)
+    # The blocked cells touch at (2, 2); task 0 keeps cell (1, 2) free, so cell (2, 1) is
+    # blocked to close the contact, and task 1 there, 0.03 from the contact, gets a patch that
+    # leaves out a small square round the contact: the refusal names it.
+    tasks = [(2.5, 2.5), (1.98, 1.98)]
+    instance = map_instance(grid, (0.5, 0.5), (0.5, 0.5), tasks)
+    with pytest.raises(InstanceError, match=r"task 1 at \(1.98, 1.98\) lies .*touch at a corner"):
+        build_free_space(instance)
+
+
+def _contact_chain(rows: int, cols: int) -> np.ndarray:
+    """Chains of cells where closing one corner contact makes the next, one block row up."""
+    state = np.full((rows, cols), FREE, dtype=np.uint8)
+    for j in range(1, cols - 3, 4):
+        state[rows - 2, j + 1] = OCCUPIED
+        for i in range(rows - 3, 0, -2):
+            state[i, j] = OCCUPIED
+            state[i - 1, j + 2] = OCCUPIED
+    return state
+
+
+def _corner_contacts_left(mask: np.ndarray) -> int:
+    a, b, c, d = mask[:-1, :-1], mask[:-1, 1:], mask[1:, :-1], mask[1:, 1:]
+    return int(np.count_nonzero((a & d & ~b & ~c) | (b & c & ~a & ~d)))
+
+
+def test_corner_contact_chain_is_separated_in_one_pass() -> None:
+    # Issue 21, fault 7: rounds over the whole grid, each closing the contacts the previous
+    # made, took rows - 3 rounds on this chain (6.9 s at 800 x 800; now 0.07 s).
+    import time
+
+    from mdpp_opt.geometry.grid import _separate_corner_contacts
+
+    state = _contact_chain(800, 800)
+    blocked = np.pad(state != FREE, 1, constant_values=True)
+    before = int(blocked.sum())
+    # CPU time of this process: eight engineers share two cores, so wall time says little.
+    started = time.process_time()
+    _separate_corner_contacts(blocked, None)
+    seconds = time.process_time() - started
+    assert _corner_contacts_left(blocked) == 0
+    # One cell per link of each chain: the upper free cell of every contact in turn.
+    links = sum(len(range(800 - 3, 0, -2)) * 2 for _ in range(1, 800 - 3, 4))
+    assert int(blocked.sum()) - before == links
+    assert seconds < 1.5
+
+
+def test_corner_contact_chain_near_a_terminal_is_separated_too() -> None:
+    # A terminal in an upper free cell sends the separation down a row; it still ends clean.
+    from mdpp_opt.geometry.grid import _separate_corner_contacts
+
+    state = _contact_chain(40, 40)
+    blocked = np.pad(state != FREE, 1, constant_values=True)
+    terminals = np.zeros_like(blocked)
+    terminals[20:24, 2:4] = True
+    _separate_corner_contacts(blocked, terminals)
+    assert _corner_contacts_left(blocked) == 0
+    assert not (blocked & terminals & ~np.pad(state != FREE, 1, constant_values=True)).any()
+
+
+@pytest.mark.parametrize("offset", [0.0, 1e-13])
+def test_extra_obstacle_touching_a_blocked_cell_at_a_corner_is_a_wall(offset: float) -> None:
+    # Issue 21, fault 10: the extra obstacle (3..4) x (2..3) touches the blocked cell
+    # (2..3) x (3..4) at (3, 3), a gap of zero width (or of rounding), and a point robot went
+    # straight through it, as it may not between two blocked cells.
+    grid = grid_from_rows(["......", "......", "..#...", "......", "......", "......"])
+    obstacle = ((3 + offset, 2.0), (4.0, 2.0), (4.0, 3 - offset), (3 + offset, 3 - offset))
+    instance = replace(map_instance(grid, (2.5, 2.5), (3.5, 3.5), []), obstacles=(obstacle,))
+    free = build_free_space(instance)
+    route = shapely.LineString(solve(instance, solver="held-karp").path)
+    assert route.distance(shapely.Point(3.0, 3.0)) > 1e-9
+    assert route.length > math.sqrt(2) + 0.5
+    # The region stays out of the obstacle and the cell, as before.
+    squares = blocked_squares(grid)
+    assert overlap_area(free.region, squares) < 1e-9
+    assert free.region.intersection(shapely.Polygon(obstacle)).area < 1e-12
+
+
+def test_speckled_map_extracts_in_well_under_a_second_per_quarter_million_cells() -> None:
+    # Issue 21, "also": a speckled map at r = 0 (every twentieth cell blocked at random, so
+    # tens of thousands of one-cell holes) spent seconds repairing chords that met (GEOS
+    # make_valid on the whole region) and validating it: 6.6 s of CPU at 600 x 600 before,
+    # 0.3 s now (36 s at 1000 x 1000 in the review).
+    import time
+
+    rng = np.random.default_rng(0)
+    state = np.where(rng.random((600, 600)) < 0.05, OCCUPIED, FREE).astype(np.uint8)
+    state[-3:, :3] = FREE
+    grid = grid_from_state(state, resolution=0.05)
+    terminals = np.array([[0.025, 0.025], [0.075, 0.075]])
+    started = time.process_time()
+    free = grid_free_space(grid, 0.0, terminals=terminals)
+    seconds = time.process_time() - started
+    assert free.stats.rings > 10_000
+    assert seconds < 2.0
+    # Still conservative: no blocked cell lost, nothing beyond the exact outline.
+    assert free.region.difference(free.exact).area < 1e-9
+    # One piece, and the simplification (within a cell of the outline) lost little of it.
+    assert isinstance(free.region, shapely.Polygon)
+    assert free.region.area > 0.99 * free.exact.area

@@ -13,8 +13,9 @@ The steps, each on the whole grid at numpy speed (``models/grid.md`` writes them
 3. *Corner contacts*: where two blocked cells touch only at a corner, the robot may not pass
    between them (a zero-width gap; and a diagonal wall drawn as a staircase of cells would be
    porous otherwise). One of the two free cells of such a 2 x 2 pattern is blocked too (one
-   holding no terminal), repeated until none is left. After this, free cells connect through
-   edges only and every free-space outline is a simple ring.
+   holding no terminal), in one bottom-up sweep of the block rows. After this, free cells
+   connect through edges only and every free-space outline is a simple ring. A terminal
+   whose cells are blocked though it keeps the radius gets an exact patch of free space.
 4. *Reachable part*: the free cells are labelled (4-connected); only the start's component is
    kept, so walls, noise and unknown fans elsewhere never reach the visibility graph. A terminal
    in another component is named as unreachable.
@@ -27,8 +28,10 @@ The steps, each on the whole grid at numpy speed (``models/grid.md`` writes them
    :data:`SIMPLIFY_DEPTH` cells from it, and no terminal lies within reach of the free area it
    cuts off. Free space only ever shrinks, by at most that depth, so the obstacles still contain
    every blocked cell; staircases (ragged and diagonal walls) collapse to straight lines.
-   When chords of different rings meet (the polygon is not valid), the result is intersected
-   with the exact outline, which keeps it conservative by construction.
+   Where a simplified ring is not simple, meets another ring, or cuts off the area another
+   ring lies in, the exact stretch under the chords to blame goes back
+   (:func:`untangle_rings`), so the polygon is valid with the exact one's topology: no
+   corridor is cut, no component split.
 """
 
 from __future__ import annotations
@@ -70,6 +73,10 @@ class ExtractionStats:
     reflex_after: int
     seconds: float
     repaired: bool = False
+    """A component of the exact outline was put back whole (its terminals were not in one
+    piece of the simplified region)."""
+    reverted: int = 0
+    """Rings with exact stretches put back because their chords met or cut off a ring."""
 
     def as_dict(self) -> dict[str, int | float | bool]:
         return dict(self.__dict__)
@@ -144,6 +151,14 @@ def grid_free_space(
         names = labels or tuple(f"terminal {i}" for i in range(len(points)))
         patched = _check_terminal_cells(grid, raw_blocked, blocked, points, names, robot_radius)
     _separate_corner_contacts(blocked, _terminal_cells(points, blocked.shape))
+    if points is not None:
+        # Both free cells of a corner contact may hold terminals; one of them had to be
+        # blocked, and its terminals (clear of every blocked square) get an exact patch too.
+        patched += [
+            k
+            for k, point in enumerate(points)
+            if k not in patched and _free_cell_of(point, blocked) is None
+        ]
     from scipy import ndimage
 
     component, count = ndimage.label(~blocked)
@@ -162,9 +177,9 @@ def grid_free_space(
                 labels_under = {int(component[cell])} if cell is not None else set()
             if not labels_under:
                 raise InstanceError(
-                    f"{_where(grid, terminals[index], names[index])} has no way out on map "
-                    f"{grid.name}: the free space around it is too narrow for the robot "
-                    f"(radius {robot_radius:g}), or blocked cells touch at a corner there",
+                    _no_way_out(
+                        grid, terminals[index], names[index], robot_radius, index in patches
+                    ),
                     names[index],
                 )
             reach.append(labels_under)
@@ -181,8 +196,8 @@ def grid_free_space(
         keep = component > 0
     rings, ring_labels = trace_rings(keep, component)
     protected = None if points is None else np.column_stack([points[:, 1], -points[:, 0]])
-    simplified = simplify_rings(rings, SIMPLIFY_DEPTH, protected)
-    shell = [_signed_area(ring) > 0 for ring in rings]
+    simplified, reverted = untangle_rings(rings, simplify_rings(rings, SIMPLIFY_DEPTH, protected))
+    shell = (_signed_areas(rings) > 0).tolist()
     exact = _polygons(grid, rings, ring_labels, shell)
     region = _polygons(grid, simplified, ring_labels, shell)
     if patches:
@@ -191,14 +206,12 @@ def grid_free_space(
         around = shapely.union_all([_to_map_frame(grid, p) for p in patches.values()])
         exact = _polygonal(shapely.union(exact, around))
         region = _polygonal(shapely.union(region, around))
+    # untangle_rings leaves simple rings that never meet, none in another's cut-off area: a
+    # valid polygon by construction, so GEOS's validity check (seconds on a speckled map of
+    # 40,000 holes) is not needed. The terminals' components are checked all the same.
     repaired = False
-    if not region.is_valid:
-        # Chords of different rings (or of one ring across a narrow gap) met: the outline is
-        # no longer a valid polygon. Intersecting with the exact outline keeps only what is
-        # truly free, whatever the crossing.
-        region = shapely.intersection(shapely.make_valid(region), exact)
-        region = _polygonal(region)
-        repaired = True
+    if terminals is not None:
+        region, repaired = _same_components(region, exact, terminals)
     stats = ExtractionStats(
         cells=int(state.size),
         occupied=int(np.count_nonzero(state == OCCUPIED)),
@@ -210,8 +223,9 @@ def grid_free_space(
         rings=len(rings),
         vertices_before=sum(len(r) for r in rings),
         vertices_after=sum(len(r) for r in simplified),
-        reflex_before=sum(_reflex_count(r) for r in rings),
-        reflex_after=sum(_reflex_count(r) for r in simplified),
+        reverted=reverted,
+        reflex_before=_reflex_total(rings),
+        reflex_after=_reflex_total(simplified),
         seconds=time.perf_counter() - started,
         repaired=repaired,
     )
@@ -264,25 +278,49 @@ def _inflate(blocked: np.ndarray, radius_cells: float) -> np.ndarray:
 
 
 def _separate_corner_contacts(blocked: np.ndarray, terminal_cells: np.ndarray | None) -> None:
-    """Block one free cell of every 2 x 2 block whose blocked cells touch only at a corner."""
-    for _ in range(blocked.size):
-        a, b = blocked[:-1, :-1], blocked[:-1, 1:]
-        c, d = blocked[1:, :-1], blocked[1:, 1:]
-        falling = a & d & ~b & ~c  # blocked top-left and bottom-right
-        rising = b & c & ~a & ~d  # blocked top-right and bottom-left
-        if not (falling.any() or rising.any()):
-            return
-        for pattern, first, second in ((falling, (0, 1), (1, 0)), (rising, (0, 0), (1, 1))):
-            i, j = np.nonzero(pattern)
-            if not len(i):
-                continue
-            fi, fj = i + first[0], j + first[1]
-            if terminal_cells is not None:
-                # Keep a terminal's own cell free when the other one will do.
-                holds = terminal_cells[fi, fj]
-                fi = np.where(holds, i + second[0], fi)
-                fj = np.where(holds, j + second[1], fj)
-            blocked[fi, fj] = True
+    """Block one free cell of every 2 x 2 block whose blocked cells touch only at a corner.
+
+    The cell blocked is the block's upper free cell (the lower one when a terminal holds the
+    upper). Blocking an upper cell can make a new contact only in the block row above (a
+    lower one, only in the row below), so the block rows are swept from the bottom up, each
+    once, and a row is visited again only when a cell next to a terminal was blocked below it:
+    ``O(rows + 8 t rows)`` row operations for ``t`` terminal cells, and a single sweep
+    without terminals, where repeating whole-grid rounds took one round per link of a chain
+    of contacts (``rows`` rounds on a crafted chain).
+    """
+    import heapq
+
+    a, b = blocked[:-1, :-1], blocked[:-1, 1:]
+    c, d = blocked[1:, :-1], blocked[1:, 1:]
+    rows_with = np.unique(np.nonzero((a & d & ~b & ~c) | (b & c & ~a & ~d))[0])
+    pending = [-int(i) for i in rows_with]  # a max-heap of block rows: the lowest first
+    heapq.heapify(pending)
+    queued = set(rows_with.tolist())
+    last = blocked.shape[0] - 2
+    while pending:
+        i = -heapq.heappop(pending)
+        queued.discard(i)
+        top, bottom = blocked[i], blocked[i + 1]
+        a, b, c, d = top[:-1], top[1:], bottom[:-1], bottom[1:]
+        falling = np.flatnonzero(a & d & ~b & ~c)  # blocked top-left and bottom-right
+        rising = np.flatnonzero(b & c & ~a & ~d)  # blocked top-right and bottom-left
+        if not (len(falling) or len(rising)):
+            continue
+        # Upper free cell: top-right of a falling contact, top-left of a rising one.
+        upper = np.concatenate([falling + 1, rising])
+        lower = np.concatenate([falling, rising + 1])
+        low = np.zeros(len(upper), bool)
+        if terminal_cells is not None:
+            # Keep a terminal's own cell free when the other one will do.
+            low = terminal_cells[i, upper]
+        top[upper[~low]] = True
+        bottom[lower[low]] = True
+        # Look at this row again too (two contacts may share a block), and at the rows the
+        # new cells can touch.
+        for row, needed in ((i, True), (i - 1, (~low).any()), (i + 1, low.any())):
+            if needed and 0 <= row <= last and row not in queued:
+                queued.add(row)
+                heapq.heappush(pending, -row)
 
 
 # --- terminals ----------------------------------------------------------------------------
@@ -365,39 +403,129 @@ def _check_terminal_cells(
     return patched
 
 
+CONTACT_GAP = 1.0 / 16
+"""Half the side (cells) of the square a terminal's patch leaves out around each point where
+two blocked cells touch at a corner (radius 0): the zero-width gap stays closed, by far more
+than the geometric tolerance, while the terminal's own cell stays usable."""
+
+
 def _terminal_patch(
     raw_blocked: np.ndarray, point: np.ndarray, radius_cells: float
 ) -> BaseGeometry | None:
     """The exact free space for the robot around a terminal, in planar lattice coordinates.
 
-    A window of cells around the point minus the blocked squares in it inflated by the radius
-    (circumscribed corner fans: :func:`mdpp_opt.geometry.freespace._inflate`, so every point
-    of the patch keeps the radius), the piece that holds the point; ``None`` if none does.
+    A window of cells around the point minus every blocked square that comes within the radius
+    of it, inflated by the radius (circumscribed corner fans:
+    :func:`mdpp_opt.geometry.freespace._thicken_ring`, so every point of the patch keeps the
+    radius), plus the convex set beyond every square's tangent line facing the point
+    (:func:`_beyond_tangents`: the point itself keeps the radius exactly, though it may lie in
+    a fan's 2% margin); the piece that holds the point, ``None`` if none does. At radius 0 the
+    squares are not inflated, and a small square (:data:`CONTACT_GAP`) around every corner
+    contact of two blocked squares is left out, so the patch never joins their two sides.
     """
-    from mdpp_opt.geometry.freespace import _inflate as inflate_polygon
-
     reach = math.ceil(radius_cells) + 2
-    r0, c0 = math.floor(point[0]), math.floor(point[1])
-    ii, jj = _cells_in(raw_blocked, r0 - reach, r0 + reach + 1, c0 - reach, c0 + reach + 1)
-    merged = shapely.union_all(_squares(ii, jj))
-    inflated = shapely.union_all(
-        [
-            inflate_polygon(part, radius_cells)
-            for part in getattr(merged, "geoms", [merged])
-            if isinstance(part, shapely.Polygon)
-        ]
-    )
     # Half a cell inside the window's edge: beyond it the squares outside the window count.
     margin = reach - 0.5
+    # Every square that comes within the radius of the window: a square farther out cannot
+    # reach into it, one nearer must be subtracted wherever it lies.
+    span = margin + radius_cells
+    i0, i1 = max(math.floor(point[0] - span) - 1, 0), math.ceil(point[0] + span) + 1
+    j0, j1 = max(math.floor(point[1] - span) - 1, 0), math.ceil(point[1] + span) + 1
+    ii, jj = _cells_in(raw_blocked, i0, i1, j0, j1)
+    merged = shapely.union_all(_squares(ii, jj))
     window = shapely.box(
         point[1] - margin, -point[0] - margin, point[1] + margin, -point[0] + margin
     )
-    free = shapely.difference(window, inflated)
+    if radius_cells > 0:
+        obstacle = _inflated_squares(merged, radius_cells)
+        free = shapely.union(
+            shapely.difference(window, obstacle),
+            _beyond_tangents(window, ii, jj, point, radius_cells),
+        )
+    else:
+        contacts = _corner_contacts(raw_blocked[i0:i1, j0:j1]) + np.array([i0, j0])
+        closing = shapely.box(
+            contacts[:, 1] - CONTACT_GAP,
+            -contacts[:, 0] - CONTACT_GAP,
+            contacts[:, 1] + CONTACT_GAP,
+            -contacts[:, 0] + CONTACT_GAP,
+        )
+        free = shapely.difference(window, shapely.union_all([merged, *closing]))
     at = shapely.Point(point[1], -point[0])
     for piece in getattr(free, "geoms", [free]):
         if isinstance(piece, shapely.Polygon) and piece.covers(at):
             return piece
     return None
+
+
+def _inflated_squares(merged: BaseGeometry, radius_cells: float) -> BaseGeometry:
+    """Squares merged into polygons, each grown by the radius along every ring, holes too
+    (walls round a room in the window enclose a hole)."""
+    from mdpp_opt.geometry.freespace import _thicken_ring
+
+    parts = [p for p in getattr(merged, "geoms", [merged]) if isinstance(p, shapely.Polygon)]
+    pieces = list(parts)
+    for part in parts:
+        for ring in (part.exterior, *part.interiors):
+            pieces.append(_thicken_ring(tuple(ring.coords[:-1]), radius_cells))
+    return shapely.union_all(pieces)
+
+
+def _beyond_tangents(
+    window: BaseGeometry, ii: np.ndarray, jj: np.ndarray, point: np.ndarray, radius: float
+) -> BaseGeometry:
+    """The points of ``window`` beyond the tangent line of every square's offset that faces
+    the point: a convex set that keeps the radius from every square and holds the point.
+
+    For square ``S`` with nearest point ``q`` to the point ``t`` and ``u = (t - q) / |t - q|``,
+    every ``x`` with ``(x - q) . u >= r`` is at least ``r`` from ``S`` (``q`` maximises
+    ``. u`` over ``S``), and ``t`` itself satisfies it when ``|t - q| >= r``. The circumscribed
+    fans of the inflated squares stand up to 2% beyond the radius at corners, so a terminal
+    1.01 ``r`` from a corner lies inside them; this set reaches it.
+    """
+    t = np.array([point[1], -point[0]])
+    x0 = jj.astype(float)
+    y1 = -ii.astype(float)
+    q = np.column_stack([np.clip(t[0], x0, x0 + 1.0), np.clip(t[1], y1 - 1.0, y1)])
+    away = t - q
+    gap = np.hypot(away[:, 0], away[:, 1])
+    if len(gap) and gap.min() <= 0:
+        return shapely.Polygon()
+    u = away / gap[:, None]
+    # A point a rounding error inside the radius (accepted by the check) keeps its own gap.
+    offset = np.sum(q * u, axis=1) + np.minimum(radius, gap)
+    polygon = np.asarray(window.exterior.coords[:-1], dtype=float)
+    cuts = (polygon @ u.T - offset).min(axis=0) < 0  # half planes that cut the window
+    for normal, limit in zip(u[cuts], offset[cuts], strict=True):
+        polygon = _clip_half_plane(polygon, normal, float(limit))
+        if len(polygon) < 3:
+            return shapely.Polygon()
+    return shapely.Polygon(polygon)
+
+
+def _clip_half_plane(polygon: np.ndarray, normal: np.ndarray, limit: float) -> np.ndarray:
+    """The convex ``polygon`` cut to the half plane ``x . normal >= limit``."""
+    value = polygon @ normal - limit
+    if (value >= 0).all():
+        return polygon
+    out = []
+    for k in range(len(polygon)):
+        a, b = polygon[k], polygon[(k + 1) % len(polygon)]
+        va, vb = value[k], value[(k + 1) % len(polygon)]
+        if va >= 0:
+            out.append(a)
+        if (va >= 0) != (vb >= 0):
+            out.append(a + (b - a) * (va / (va - vb)))
+    return np.asarray(out).reshape(-1, 2)
+
+
+def _corner_contacts(blocked: np.ndarray) -> np.ndarray:
+    """``(n, 2)`` lattice points ``(i, j)`` (relative to ``blocked``) where two blocked cells
+    touch only at a corner."""
+    a, b = blocked[:-1, :-1], blocked[:-1, 1:]
+    c, d = blocked[1:, :-1], blocked[1:, 1:]
+    i, j = np.nonzero((a & d & ~b & ~c) | (b & c & ~a & ~d))
+    return np.column_stack([i + 1.0, j + 1.0])
 
 
 def _outside_region(blocked: np.ndarray, patches: Iterable[BaseGeometry]) -> np.ndarray:
@@ -464,6 +592,31 @@ def _nearest_blocked(
     return float(dist[k]) * grid.resolution, kind
 
 
+def _no_way_out(
+    grid: OccupancyGrid, xy: np.ndarray, name: str, robot_radius: float, patched: bool
+) -> str:
+    """The true reason a terminal that keeps the radius from every blocked cell is refused.
+
+    ``patched`` says whether it got a patch at all (see :func:`_terminal_patch`).
+    """
+    where = _where(grid, xy, name)
+    if not patched:
+        # Only at radius 0, next to a point where two blocked squares touch: the square left
+        # out there (CONTACT_GAP) holds it.
+        return (
+            f"{where} lies within {CONTACT_GAP:g} of a cell of a point where blocked cells of "
+            f"map {grid.name} touch at a corner: that gap has zero width and is closed to "
+            "every robot"
+        )
+    reach = math.ceil(robot_radius / grid.resolution) + 2
+    return (
+        f"{where} has no way out on map {grid.name}: the space around it that keeps the robot "
+        f"radius {robot_radius:g} meets none of the cells the grid leaves free for the robot "
+        f"within {reach} cells (the grid blocks every cell any point of which is nearer than "
+        "the radius to a blocked cell, and one free cell where blocked cells touch at a corner)"
+    )
+
+
 def _origin(label: str) -> str:
     """``the start``, or a fleet's first robot's start (``robot r1 start``)."""
     return "the start" if label == "start" else label
@@ -521,23 +674,26 @@ def trace_rings(
     cell_i = np.where(east | (vertical & ~south), vi, vi + 1)
     cell_j = np.where(east | south, vj + 1, vj)
     labels = component[cell_i, cell_j] if component is not None else np.zeros(count, int)
-    seen = np.zeros(count, bool)
+    seen = bytearray(count)
     successor_list = successor.tolist()
-    rings: list[np.ndarray] = []
-    ring_labels: list[int] = []
+    walk: list[int] = []
+    heads: list[int] = []
     for first in range(count):
         if seen[first]:
             continue
-        walk = [first]
-        at = successor_list[first]
-        while at != first:
+        heads.append(len(walk))
+        at = first
+        while True:
             walk.append(at)
+            seen[at] = 1
             at = successor_list[at]
-        order = np.asarray(walk)
-        seen[order] = True
-        rings.append(np.column_stack([xs[order], ys[order]]))
-        ring_labels.append(int(labels[first]))
-    return rings, ring_labels
+            if at == first:
+                break
+    order = np.asarray(walk)
+    corners = np.column_stack([xs[order], ys[order]])
+    bounds = [*heads, len(walk)]
+    rings = [corners[bounds[k] : bounds[k + 1]] for k in range(len(heads))]
+    return rings, labels[order[heads]].astype(int).tolist()
 
 
 def simplify_rings(
@@ -560,20 +716,26 @@ def simplify_rings(
         from scipy.spatial import cKDTree
 
         tree = cKDTree(protected)
-    pieces, firsts, lasts, spans = [], [], [], []
-    offset = 0
-    for ring in rings:
-        n = len(ring)
-        far = int(np.argmax(np.sum((ring - ring[0]) ** 2, axis=1)))
-        pieces.extend([ring, ring[:1]])
-        firsts += [offset, offset + far]
-        lasts += [offset + far, offset + n]
-        spans.append((offset, n))
-        offset += n + 1
-    points = np.concatenate(pieces)
+    # Every ring followed by a copy of its first vertex, all in one array.
+    lengths = np.array([len(r) for r in rings], dtype=np.int64)
+    offsets = np.concatenate([[0], np.cumsum(lengths + 1)[:-1]])
+    flat = np.concatenate(rings)
+    ring_of = np.repeat(np.arange(len(rings)), lengths)
+    points = np.empty((len(flat) + len(rings), 2))
+    slot = np.arange(len(flat)) + ring_of  # each ring shifted by the copies before it
+    points[slot] = flat
+    points[offsets + lengths] = flat[offsets - np.arange(len(rings))]
+    # The vertex farthest from the first one (the first of equals), per ring.
+    far_d = np.sum((flat - points[offsets][ring_of]) ** 2, axis=1)
+    starts = offsets - np.arange(len(rings))
+    best = np.maximum.reduceat(far_d, starts)
+    local = np.arange(len(flat)) - starts[ring_of]
+    far = np.minimum.reduceat(np.where(far_d == best[ring_of], local, len(flat)), starts)
     keep = np.zeros(len(points), bool)
-    a, b = np.asarray(firsts), np.asarray(lasts)
+    a = np.concatenate([offsets, offsets + far])
+    b = np.concatenate([offsets + far, offsets + lengths])
     keep[a] = keep[b] = True
+    spans = list(zip(offsets.tolist(), lengths.tolist(), strict=True))
     while len(a):
         inner = b - a - 1
         open_ = inner > 0
@@ -610,11 +772,216 @@ def simplify_rings(
     return [points[o : o + n][keep[o : o + n]] for o, n in spans]
 
 
-def _reflex_count(ring: np.ndarray) -> int:
-    """Vertices where the ring turns right: free-space corners a shortest path can bend at."""
-    if len(ring) < 3:
+def untangle_rings(
+    rings: list[np.ndarray], simplified: list[np.ndarray]
+) -> tuple[list[np.ndarray], int]:
+    """The simplified rings, with the exact outline back wherever simplification tangled them.
+
+    Exact rings are simple and never touch one another (corner contacts are separated). A
+    simplified ring goes back to its exact outline when it is not simple (its chords met
+    across a narrow gap), when it meets another ring (chords of two rings across a one-cell
+    corridor: the corridor would be cut), or when another ring lies in the area its chords cut
+    off; only the stretches under the chords to blame go back when they can be found
+    (:func:`_restore_chords`), the whole ring otherwise. The rest then form a valid polygon
+    with the topology of the exact one: every component stays one piece, so no corridor is
+    cut and no terminal cut off. Repeated until none is left (a stretch put back may meet
+    another's chord); every round adds vertices, so it ends.
+
+    Returns
+    -------
+    tuple
+        The rings, and how many had stretches put back.
+    """
+    current = list(simplified)
+    changed = np.array([len(c) < len(r) for r, c in zip(rings, simplified, strict=True)])
+    if not changed.any():
+        return current, 0
+    exact_lines = _linear_rings(rings)
+    lines = exact_lines.copy()
+    usable = np.array([len(c) >= 3 for c in current])
+    # A shell flattened to a line is dropped (a component of a few cells, no terminal).
+    lines[~usable] = None
+    moved = np.flatnonzero(changed & usable)
+    if len(moved):
+        lines[moved] = _linear_rings([current[k] for k in moved])
+    firsts = shapely.points(np.asarray([r[0] for r in rings]))
+    reverted: set[int] = set()
+    for _ in range(sum(len(r) for r in rings)):
+        moved = np.flatnonzero(changed & usable)
+        if not len(moved):
+            break
+        mine = lines[moved]
+        bad = set(moved[~shapely.is_simple(mine)].tolist())
+        kept = np.flatnonzero(usable)
+        tree = shapely.STRtree(lines[kept])
+        left, right = tree.query(mine, predicate="intersects")
+        other = kept[right]
+        cross = moved[left] != other
+        bad.update(moved[left[cross]].tolist())
+        bad.update(k for k in other[cross].tolist() if changed[k])
+        if not bad:
+            # The rings are simple and apart now: their cut-off areas are polygons, and a
+            # ring wholly inside one of them has its first vertex (kept by simplification)
+            # there.
+            bad = _swallowing(mine, exact_lines[moved], moved, firsts, kept)
+        if not bad:
+            break
+        points_tree = shapely.STRtree(firsts[kept])
+        for k in sorted(bad):
+            ring = _restore_chords(rings[k], current[k], k, tree, kept, points_tree)
+            if len(ring) == len(current[k]):
+                # Only exact stretches to blame (a chord of the other ring's is): give up
+                # simplifying this one, so every round adds vertices and the loop ends.
+                ring = rings[k]
+            current[k] = ring
+            lines[k] = _linear_rings([ring])[0]
+            changed[k] = len(ring) < len(rings[k])
+            reverted.add(k)
+    return current, len(reverted)
+
+
+def _restore_chords(
+    ring: np.ndarray,
+    simple: np.ndarray,
+    index: int,
+    tree: shapely.STRtree,
+    kept: np.ndarray,
+    points_tree: shapely.STRtree,
+) -> np.ndarray:
+    """``simple`` (a simplification of ``ring``) with the exact vertices back under every chord
+    that meets another ring or a non-adjacent chord of its own, or whose cut-off area holds
+    another ring's first vertex; the exact ring when no chord is found to blame.
+
+    ``tree`` holds the current rings ``kept`` (ring ``index`` among them), ``points_tree``
+    their first vertices in the same order.
+    """
+    where = {(float(x), float(y)): k for k, (x, y) in enumerate(ring.tolist())}
+    at = np.array([where[(float(x), float(y))] for x, y in simple.tolist()])
+    n = len(simple)
+    ends = np.append(at[1:], len(ring))
+    chords = shapely.linestrings(np.stack([simple, np.roll(simple, -1, axis=0)], axis=1))
+    blame = np.zeros(n, bool)
+    # Chords meeting another ring.
+    c, r = tree.query(chords, predicate="intersects")
+    blame[c[kept[r] != index]] = True
+    # Chords meeting a chord of their own ring other than their two neighbours.
+    c1, c2 = shapely.STRtree(chords).query(chords, predicate="intersects")
+    gap = np.abs(c1 - c2)
+    blame[c1[(gap > 1) & (gap < n - 1)]] = True
+    # Chords whose cut-off area (the exact stretch closed by the chord) holds another ring.
+    cut = np.flatnonzero(ends - at > 1)
+    if len(cut):
+        closed = np.concatenate([ring, ring[:1]])
+        bays = shapely.polygons(_linear_rings([closed[at[k] : ends[k] + 1] for k in cut.tolist()]))
+        b, p = points_tree.query(bays, predicate="contains")
+        blame[cut[b[kept[p] != index]]] = True
+    if not blame.any():
+        return ring
+    keep = np.zeros(len(ring), bool)
+    keep[at] = True
+    for k in np.flatnonzero(blame).tolist():
+        keep[at[k] : ends[k]] = True
+    return ring[keep]
+
+
+def _swallowing(
+    mine: np.ndarray, exact: np.ndarray, moved: np.ndarray, firsts: np.ndarray, kept: np.ndarray
+) -> set[int]:
+    """The rings ``moved`` (simplified ``mine``, exact ``exact``) whose cut-off area holds the
+    first vertex of another ring of ``kept``: inside one outline and not the other (rings that
+    do not meet). Point-in-polygon on prepared polygons: GEOS's overlay of a long ring with
+    its simplification (thousands of bays) takes seconds."""
+    simplified, original = shapely.polygons(mine), shapely.polygons(exact)
+    tree = shapely.STRtree(firsts[kept])
+    bad: set[int] = set()
+    for k, (a, b) in enumerate(zip(simplified, original, strict=True)):
+        near = np.union1d(tree.query(a), tree.query(b))
+        near = near[kept[near] != moved[k]]
+        if not len(near):
+            continue
+        xy = shapely.get_coordinates(firsts[kept[near]])
+        shapely.prepare(a)
+        shapely.prepare(b)
+        one = shapely.contains_xy(a, xy[:, 0], xy[:, 1])
+        other = shapely.contains_xy(b, xy[:, 0], xy[:, 1])
+        if (one != other).any():
+            bad.add(int(moved[k]))
+    return bad
+
+
+def _linear_rings(rings: list[np.ndarray]) -> np.ndarray:
+    """Closed rings as an array of LinearRings, built in one call."""
+    coords = np.concatenate(rings)
+    index = np.repeat(np.arange(len(rings)), [len(r) for r in rings])
+    return shapely.linearrings(coords, indices=index)
+
+
+def _same_components(
+    region: BaseGeometry, exact: BaseGeometry, terminals: np.ndarray
+) -> tuple[BaseGeometry, bool]:
+    """``region``, with a component of ``exact`` put back whole where the terminals in it do
+    not all lie in one piece of ``region``: a guard, as :func:`untangle_rings` keeps the
+    topology and the terminals' patches join both alike.
+
+    Returns
+    -------
+    tuple
+        The region, and whether any component was put back.
+    """
+    exact_parts = list(getattr(exact, "geoms", [exact]))
+    region_parts = list(getattr(region, "geoms", [region]))
+    points = shapely.points(np.asarray(terminals, dtype=float))
+
+    def holders(parts: list[BaseGeometry]) -> np.ndarray:
+        """``(parts, terminals)``: which part holds which terminal (prepared, vectorised:
+        a part may have tens of thousands of holes and there may be as many terminals)."""
+        held = np.zeros((len(parts), len(points)), bool)
+        for k, part in enumerate(parts):
+            shapely.prepare(part)
+            held[k] = shapely.intersects(part, points)
+        return held
+
+    in_exact, in_region = holders(exact_parts), holders(region_parts)
+    wrong = []
+    for e, mine in enumerate(in_exact):
+        if not mine.any():
+            continue
+        # One piece of the region must hold every terminal of this component.
+        if not in_region[:, mine].all(axis=1).any():
+            wrong.append(e)
+    if not wrong:
+        return region, False
+    inside = shapely.STRtree(np.asarray(exact_parts, dtype=object)).query(
+        shapely.point_on_surface(np.asarray(region_parts, dtype=object)), predicate="within"
+    )
+    drop = set(inside[0][np.isin(inside[1], wrong)].tolist())
+    kept = [p for k, p in enumerate(region_parts) if k not in drop]
+    return _polygonal(shapely.union_all([*kept, *(exact_parts[e] for e in wrong)])), True
+
+
+def _neighbours(rings: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """All rings' vertices concatenated, and for each the index of its ring predecessor and
+    successor (cyclically within its ring)."""
+    lengths = np.array([len(r) for r in rings], dtype=np.int64)
+    points = np.concatenate(rings) if rings else np.empty((0, 2))
+    starts = np.concatenate([[0], np.cumsum(lengths)[:-1]]) if len(lengths) else lengths
+    index = np.arange(len(points))
+    nxt, prv = index + 1, index - 1
+    occupied = lengths > 0
+    ends = (starts + lengths - 1)[occupied]
+    nxt[ends] = starts[occupied]
+    prv[starts[occupied]] = ends
+    return points, prv, nxt
+
+
+def _reflex_total(rings: list[np.ndarray]) -> int:
+    """Vertices where a ring turns right: free-space corners a shortest path can bend at
+    (rings of fewer than three vertices have none)."""
+    rings = [r for r in rings if len(r) >= 3]
+    if not rings:
         return 0
-    before, after = ring - np.roll(ring, 1, axis=0), np.roll(ring, -1, axis=0) - ring
+    points, prv, nxt = _neighbours(rings)
+    before, after = points - points[prv], points[nxt] - points
     turn = before[:, 0] * after[:, 1] - before[:, 1] * after[:, 0]
     return int(np.count_nonzero(turn < 0))
 
@@ -627,11 +994,16 @@ def _polygons(
     ``shell`` says which rings are exteriors (counter-clockwise before simplification, which may
     have flattened a small one).
     """
+    if not rings:
+        return shapely.MultiPolygon()
+    points = np.concatenate(rings)
+    # Planar (x, y) = (j, -i), padded: lattice (i, j) of the image is (-y - 1, x - 1).
+    x, y = grid.to_map(-points[:, 1] - 1.0, points[:, 0] - 1.0)
+    coords_all = np.column_stack([x, y])
+    ends = np.cumsum([len(r) for r in rings]).tolist()
+    moved = [coords_all[e - len(r) : e] for r, e in zip(rings, ends, strict=True)]
     by_label: dict[int, tuple[list[np.ndarray], list[np.ndarray]]] = {}
-    for ring, label, outer in zip(rings, labels, shell, strict=True):
-        # Planar (x, y) = (j, -i), padded: lattice (i, j) of the image is (-y - 1, x - 1).
-        x, y = grid.to_map(-ring[:, 1] - 1.0, ring[:, 0] - 1.0)
-        coords = np.column_stack([x, y])
+    for coords, label, outer in zip(moved, labels, shell, strict=True):
         shells, holes = by_label.setdefault(label, ([], []))
         (shells if outer else holes).append(coords)
     polygons = []
@@ -643,7 +1015,8 @@ def _polygons(
             # terminal's: chords never cut near terminals).
             continue
         if len(shells) == 1:
-            polygons.append(shapely.Polygon(shells[0], holes))
+            inner = _linear_rings(holes) if holes else None
+            polygons.append(shapely.polygons(_linear_rings(shells)[0], holes=inner))
         else:  # cannot happen for one component; keep whatever the rings say
             polygons.extend(shapely.Polygon(s) for s in shells)
     if len(polygons) == 1:
@@ -651,9 +1024,15 @@ def _polygons(
     return shapely.MultiPolygon(polygons)
 
 
-def _signed_area(ring: np.ndarray) -> float:
-    x, y = ring[:, 0], ring[:, 1]
-    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+def _signed_areas(rings: list[np.ndarray]) -> np.ndarray:
+    """Signed area of every ring (positive: counter-clockwise)."""
+    if not rings:
+        return np.empty(0)
+    points, _, nxt = _neighbours(rings)
+    x, y = points[:, 0], points[:, 1]
+    twice = x * y[nxt] - x[nxt] * y
+    ring_of = np.repeat(np.arange(len(rings)), [len(r) for r in rings])
+    return 0.5 * np.bincount(ring_of, weights=twice, minlength=len(rings))
 
 
 def _polygonal(geometry: BaseGeometry) -> BaseGeometry:
