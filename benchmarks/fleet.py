@@ -317,8 +317,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-ortools-mtsplib", action="store_true", help="skip the reference")
     args = parser.parse_args(argv)
     # Steady state: the kernels compiled (or loaded from numba's cache) before any clock runs.
-    from mdpp_opt.ordering import polish_kernel
     from mdpp_opt.ordering.fleet import moves
+    from mdpp_opt.ordering.search import polish_kernel
 
     polish_kernel.ready()
     moves.ready()

@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from mdpp_opt.ordering import Problem, Stop, get_solver
-from mdpp_opt.ordering.lower_bound import lower_bound
+from mdpp_opt.ordering.bounds.lower_bound import lower_bound
 from mdpp_opt.ordering.metric import metric_cost
 from mdpp_opt.readers.tsplib import read_optima, read_tsplib
 
@@ -262,7 +262,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     # Steady state: the polish compiled (or loaded from numba's cache) before any clock runs,
     # as on every run after the first one after installation.
-    from mdpp_opt.ordering import polish_kernel
+    from mdpp_opt.ordering.search import polish_kernel
 
     polish_kernel.ready()
     say(

@@ -7,10 +7,10 @@ Run by hand, never from the tests (about four minutes with the defaults)::
 
 Random points in a 1000 x 1000 square (``uniform``), or around 1 cluster centre per 50 points
 (``clustered``, Gaussian spread 10), an open path from node 0 to the last node, Euclidean
-costs. Each line gives the sparse bound (:func:`~mdpp_opt.ordering.sparse_bound.sparse_lower_bound`
-with its default time, :func:`~mdpp_opt.ordering.sparse_bound.sparse_bound_time`) and its
+costs. Each line gives the sparse bound (:func:`~mdpp_opt.ordering.sparse.sparse_bound.sparse_lower_bound`
+with its default time, :func:`~mdpp_opt.ordering.sparse.sparse_bound.sparse_bound_time`) and its
 seconds; up to ``--dense-max`` nodes the dense Held-Karp bound
-(:func:`~mdpp_opt.ordering.lower_bound.lower_bound` on the full matrix, ``--dense-seconds``
+(:func:`~mdpp_opt.ordering.bounds.lower_bound.lower_bound` on the full matrix, ``--dense-seconds``
 or its own default) and the ratio sparse / dense; and the ratio to the Euclidean minimum
 spanning tree (from the Delaunay triangulation, which contains it). Seconds on these shared
 machines are noise; the ratios are what to compare.
@@ -27,8 +27,8 @@ from scipy.sparse.csgraph import minimum_spanning_tree
 from scipy.spatial import Delaunay
 
 from mdpp_opt.ordering import Problem, Stop
-from mdpp_opt.ordering.lower_bound import bound_time, lower_bound
-from mdpp_opt.ordering.sparse_bound import sparse_bound_time, sparse_lower_bound
+from mdpp_opt.ordering.bounds.lower_bound import bound_time, lower_bound
+from mdpp_opt.ordering.sparse.sparse_bound import sparse_bound_time, sparse_lower_bound
 
 
 def instance(kind: str, k: int, seed: int) -> np.ndarray:

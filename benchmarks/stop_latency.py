@@ -46,7 +46,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=3)
     args = parser.parse_args()
-    from mdpp_opt.ordering import polish_kernel
+    from mdpp_opt.ordering.search import polish_kernel
 
     polish_kernel.ready()
     print(f"seconds from the stop request to the solver's return, median of {args.runs}")

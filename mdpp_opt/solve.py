@@ -25,7 +25,7 @@ DENSE_MAX_TASKS = 5_000
 """Up to this many tasks F is a dense matrix (``8 k^2`` bytes: 0.2 GB here) and every solver
 applies; above it one robot's F is sparse (:mod:`mdpp_opt.geometry.sparse_distances`, lengths
 computed on demand) and only ``routing`` and ``auto`` order it
-(:mod:`mdpp_opt.ordering.sparse_routing`). A fleet's solvers need the matrix, so fleets stop
+(:mod:`mdpp_opt.ordering.sparse.sparse_routing`). A fleet's solvers need the matrix, so fleets stop
 here."""
 
 MAX_TASKS = DENSE_MAX_TASKS
@@ -99,7 +99,7 @@ def solve(
     )
     if sparse:
         from mdpp_opt.geometry.sparse_distances import sparse_distances
-        from mdpp_opt.ordering.sparse_problem import SparseProblem
+        from mdpp_opt.ordering.sparse.sparse_problem import SparseProblem
 
         matrix = sparse_distances(instance, timings=timings)
         cost = matrix.cost  # rounded per the instance's metric as it is computed
@@ -218,8 +218,8 @@ def _physical_memory() -> int | None:
 def _prepared_sparse_solver(solver: str) -> Solver:
     """The sparse routing solver (what ``auto`` and ``routing`` both run there), with its
     compiled parts warming up in the background."""
-    from mdpp_opt.ordering import polish_kernel
-    from mdpp_opt.ordering.sparse_routing import sparse_routing
+    from mdpp_opt.ordering.search import polish_kernel
+    from mdpp_opt.ordering.sparse.sparse_routing import sparse_routing
 
     polish_kernel.warm_up(sparse=True)
     return sparse_routing
@@ -245,7 +245,7 @@ def _wait_for_polish(sparse: bool = False) -> None:
     one. (Inside the search it would be waited for only until the deadline, and a short limit
     would go without the polish.)
     """
-    from mdpp_opt.ordering import polish_kernel
+    from mdpp_opt.ordering.search import polish_kernel
 
     if not polish_kernel.ready(0, sparse=sparse):
         stage(
@@ -257,8 +257,8 @@ def _wait_for_polish(sparse: bool = False) -> None:
 
 def _wait_for_fleet_search() -> None:
     """As :func:`_wait_for_polish`, for the fleet search's compiled moves and the polish."""
-    from mdpp_opt.ordering import polish_kernel
     from mdpp_opt.ordering.fleet import moves
+    from mdpp_opt.ordering.search import polish_kernel
 
     if not (moves.ready(0) and polish_kernel.ready(0)):
         stage(

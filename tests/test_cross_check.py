@@ -10,9 +10,9 @@ from mdpp_opt.errors import UnreachableError
 from mdpp_opt.geometry.distances import DistanceMatrix, distance_matrix
 from mdpp_opt.instance import Instance
 from mdpp_opt.ordering import Problem, Stop
-from mdpp_opt.ordering.enumeration import enumerate_orders
+from mdpp_opt.ordering.exact.enumeration import enumerate_orders
 from mdpp_opt.ordering.problem import ROUTING_RESOLUTION
-from mdpp_opt.ordering.routing import routing
+from mdpp_opt.ordering.search.routing import routing
 from mdpp_opt.readers.json_instance import instance_from_mapping
 from tests.random_maps import map_instances
 

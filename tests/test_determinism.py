@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from mdpp_opt.ordering import Problem, Stop, get_solver
-from mdpp_opt.ordering.routing import routing
+from mdpp_opt.ordering.search.routing import routing
 from tests.big_maps import grid_instance
 
 INSTANCES = Path(__file__).parents[1] / "instances"

@@ -13,10 +13,10 @@ from hypothesis import strategies as st
 import mdpp_opt.ordering.fleet.enumeration as enumeration
 import mdpp_opt.ordering.fleet.subsets as subsets
 from mdpp_opt.errors import SolverError
+from mdpp_opt.ordering.exact.held_karp import held_karp
 from mdpp_opt.ordering.fleet.enumeration import candidate_count, enumerate_fleet, greedy_fleet
 from mdpp_opt.ordering.fleet.objective import InfeasibleLimits, check_routes, route_lengths
 from mdpp_opt.ordering.fleet.subsets import subset_dp
-from mdpp_opt.ordering.held_karp import held_karp
 from mdpp_opt.ordering.problem import MAKESPAN, OBJECTIVES, TOTAL, Problem
 from mdpp_opt.ordering.result import FEASIBLE, OPTIMAL, OrderResult
 from mdpp_opt.ordering.stop import Stop, StopRequest

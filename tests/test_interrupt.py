@@ -199,7 +199,7 @@ def test_routing_stopped_before_its_first_route_still_answers(
     k: int, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """A stop that lands while the model is built skips OR-Tools: a greedy route, at once."""
-    import mdpp_opt.ordering.routing as routing_module
+    import mdpp_opt.ordering.search.routing as routing_module
 
     def no_search(*args: object) -> None:
         raise AssertionError("OR-Tools searched after the stop request")

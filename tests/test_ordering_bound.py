@@ -7,7 +7,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 
 from mdpp_opt.ordering import Problem, Stop, get_solver
-from mdpp_opt.ordering.lower_bound import lower_bound, one_tree
+from mdpp_opt.ordering.bounds.lower_bound import lower_bound, one_tree
 from tests.test_ordering_exact import instances, problem
 
 

@@ -12,7 +12,7 @@ from ortools.sat.python import cp_model
 
 from mdpp_opt.errors import SolverError
 from mdpp_opt.ordering import OPTIMAL, Problem, Stop, StopRequest, get_solver
-from mdpp_opt.ordering.circuit import arcs_allowed, circuit_model
+from mdpp_opt.ordering.exact.circuit import arcs_allowed, circuit_model
 from mdpp_opt.ordering.problem import CP_SAT_RESOLUTION, is_symmetric
 from mdpp_opt.ordering.registry import SOLVER_NAMES
 
@@ -132,7 +132,7 @@ def test_circuit_hint_is_a_feasible_assignment(closed: bool) -> None:
 
 @pytest.mark.parametrize("closed", [False, True])
 def test_cp_sat_from_a_hint_on_a_closed_or_open_route(closed: bool) -> None:
-    from mdpp_opt.ordering.cp_sat import cp_sat
+    from mdpp_opt.ordering.exact.cp_sat import cp_sat
 
     problem = Problem.single(random_cost(12, 5), 0, 0 if closed else 11)
     hint = problem.nearest_neighbour()
@@ -169,10 +169,10 @@ def test_small_work_imports_neither_or_tools_nor_numba() -> None:
 
 
 def test_no_solver_module_imports_another_solver() -> None:
-    loaded = _modules_after("import mdpp_opt.ordering.cp_sat, mdpp_opt.ordering.merge")
-    assert "mdpp_opt.ordering.routing" not in loaded  # cp-sat's hint comes from its caller
-    loaded = _modules_after("import mdpp_opt.ordering.routing")
-    assert "mdpp_opt.ordering.cp_sat" not in loaded and "mdpp_opt.ordering.auto" not in loaded
+    loaded = _modules_after("import mdpp_opt.ordering.exact.cp_sat, mdpp_opt.ordering.search.merge")
+    assert "mdpp_opt.ordering.search.routing" not in loaded  # cp-sat's hint comes from its caller
+    loaded = _modules_after("import mdpp_opt.ordering.search.routing")
+    assert "mdpp_opt.ordering.exact.cp_sat" not in loaded and "mdpp_opt.ordering.auto" not in loaded
 
 
 def test_problem_costs_are_c_ordered_as_the_compiled_polish_expects() -> None:
@@ -193,4 +193,4 @@ def test_a_prepared_solver_imports_what_it_will_use_before_the_clock() -> None:
     large = _modules_after(
         "from mdpp_opt.ordering.registry import prepared_solver\nprepared_solver('auto', 60)"
     )
-    assert {"mdpp_opt.ordering.routing", "mdpp_opt.ordering.cp_sat", "numba"} <= large
+    assert {"mdpp_opt.ordering.search.routing", "mdpp_opt.ordering.exact.cp_sat", "numba"} <= large

@@ -124,7 +124,7 @@ def test_bad_matrix_is_refused(bad: np.ndarray) -> None:
 
 
 def test_held_karp_memory_guard_refuses_before_allocating(monkeypatch: pytest.MonkeyPatch) -> None:
-    import mdpp_opt.ordering.held_karp as module
+    import mdpp_opt.ordering.exact.held_karp as module
 
     assert module.max_tasks() >= 18
     cost, start, end = problem(2, module.max_tasks() + 3, closed=False)

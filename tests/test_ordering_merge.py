@@ -7,10 +7,10 @@ import threading
 import pytest
 
 from mdpp_opt.ordering import Problem, Stop, StopRequest
-from mdpp_opt.ordering.held_karp import held_karp
-from mdpp_opt.ordering.merge import merge_routes
-from mdpp_opt.ordering.polish import polish
+from mdpp_opt.ordering.exact.held_karp import held_karp
 from mdpp_opt.ordering.problem import sequence_length
+from mdpp_opt.ordering.search.merge import merge_routes
+from mdpp_opt.ordering.search.polish import polish
 from tests.test_ordering_exact import assert_valid, problem
 from tests.test_ordering_polish import random_route
 

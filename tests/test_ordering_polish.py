@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from mdpp_opt.ordering import Problem, Stop, StopRequest
-from mdpp_opt.ordering import polish_kernel as kernel
-from mdpp_opt.ordering.polish import polish
 from mdpp_opt.ordering.problem import sequence_length
-from mdpp_opt.ordering.routing import routing
+from mdpp_opt.ordering.search import polish_kernel as kernel
+from mdpp_opt.ordering.search.polish import polish
+from mdpp_opt.ordering.search.routing import routing
 from tests.test_ordering_exact import assert_valid, problem
 
 
@@ -136,7 +136,7 @@ def test_routing_with_polish_beats_routing_alone() -> None:
 def test_chain_moves_shorten_routes_that_2opt_and_or_opt_leave(
     closed: bool, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    import mdpp_opt.ordering.polish as polish_module
+    import mdpp_opt.ordering.search.polish as polish_module
 
     gains = 0
     for seed in range(6):

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from mdpp_opt.ordering import Problem, Stop
-from mdpp_opt.ordering import polish as polish_module
-from mdpp_opt.ordering import polish_kernel as kernel
 from mdpp_opt.ordering.candidates import candidate_lists
-from mdpp_opt.ordering.polish import polish
 from mdpp_opt.ordering.problem import sequence_length
+from mdpp_opt.ordering.search import polish as polish_module
+from mdpp_opt.ordering.search import polish_kernel as kernel
+from mdpp_opt.ordering.search.polish import polish
 from tests.test_ordering_exact import assert_valid, problem
 from tests.test_ordering_polish import random_route
 

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 
-import mdpp_opt.ordering.portfolio as portfolio
-import mdpp_opt.ordering.routing as routing_module
+import mdpp_opt.ordering.search.portfolio as portfolio
+import mdpp_opt.ordering.search.routing as routing_module
 from mdpp_opt.ordering import Incumbent, Problem, Stop, StopRequest, get_solver
 from mdpp_opt.ordering.problem import ROUTING_RESOLUTION
 from tests.test_ordering_exact import assert_valid, instances, problem
@@ -84,7 +84,7 @@ def test_routing_stops_on_request_and_offers_incumbent() -> None:
 
 
 def test_subproblem_contracts_outside_stretches_into_chains() -> None:
-    from mdpp_opt.ordering.routing_lns import subproblem
+    from mdpp_opt.ordering.search.routing_lns import subproblem
 
     sub = subproblem(10, np.array([2, 3, 7]))
     # fixed start 1, free 2 3, chain 4..6 as its two ends, free 7, fixed end 8
@@ -98,7 +98,7 @@ def test_subproblem_contracts_outside_stretches_into_chains() -> None:
 
 @pytest.mark.parametrize("closed", [False, True])
 def test_region_search_on_long_route(closed: bool) -> None:
-    from mdpp_opt.ordering.routing import routing as routing_solver
+    from mdpp_opt.ordering.search.routing import routing as routing_solver
 
     cost, start, end = problem(8, 160, closed)
     first = routing_solver(

@@ -15,7 +15,7 @@ import pytest
 
 import mdpp_opt
 from mdpp_opt.ordering import Problem, Stop
-from mdpp_opt.ordering import polish_kernel as kernel
+from mdpp_opt.ordering.search import polish_kernel as kernel
 
 PACKAGE = Path(mdpp_opt.__file__).parent
 
@@ -23,7 +23,7 @@ PACKAGE = Path(mdpp_opt.__file__).parent
 # whether the kernel's entry points were loaded from that cache.
 PROBE = """
 import json, sys
-from mdpp_opt.ordering import polish_kernel as kernel
+from mdpp_opt.ordering.search import polish_kernel as kernel
 kernel.ready()
 hits = sum(sum(f.stats.cache_hits.values()) for f in (kernel.kicks, kernel.local_search))
 print(json.dumps({"hits": hits, "package": kernel.__file__}))
@@ -91,8 +91,8 @@ def test_routing_never_waits_for_the_compile_past_its_deadline(
 ) -> None:
     """On a cold cache the compile (about 15 s) may outlast the search: the routing solver
     waits for it only as long as its deadline allows, then returns OR-Tools' route."""
-    import mdpp_opt.ordering.portfolio as portfolio
-    from mdpp_opt.ordering.routing import routing
+    import mdpp_opt.ordering.search.portfolio as portfolio
+    from mdpp_opt.ordering.search.routing import routing
 
     waited: list[float | None] = []
 

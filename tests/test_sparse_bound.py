@@ -11,9 +11,9 @@ from scipy.spatial.distance import cdist
 from mdpp_opt.geometry.distances import distance_matrix
 from mdpp_opt.instance import Instance, Task
 from mdpp_opt.ordering import Problem, Stop, StopRequest, get_solver
-from mdpp_opt.ordering.lower_bound import lower_bound, one_tree
+from mdpp_opt.ordering.bounds.lower_bound import lower_bound, one_tree
 from mdpp_opt.ordering.problem import nearest_neighbour, sequence_length
-from mdpp_opt.ordering.sparse_bound import neighbour_graph, sparse_lower_bound
+from mdpp_opt.ordering.sparse.sparse_bound import neighbour_graph, sparse_lower_bound
 
 KINDS = ("uniform", "duplicates", "collinear", "clusters", "two points", "stretched")
 

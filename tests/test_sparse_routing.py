@@ -15,10 +15,10 @@ from mdpp_opt.generate import generate_instance
 from mdpp_opt.geometry.distances import distance_matrix
 from mdpp_opt.geometry.sparse_distances import sparse_distances
 from mdpp_opt.ordering import Problem, Stop, get_solver
-from mdpp_opt.ordering.greedy import greedy_route
 from mdpp_opt.ordering.result import Incumbent
-from mdpp_opt.ordering.sparse_problem import SparseProblem
-from mdpp_opt.ordering.sparse_routing import default_time_limit, sparse_routing
+from mdpp_opt.ordering.sparse.greedy import greedy_route
+from mdpp_opt.ordering.sparse.sparse_problem import SparseProblem
+from mdpp_opt.ordering.sparse.sparse_routing import default_time_limit, sparse_routing
 
 
 def both(instance):

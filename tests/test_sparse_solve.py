@@ -93,7 +93,7 @@ def test_a_stop_request_returns_the_best_route_so_far() -> None:
 def test_the_progress_says_how_long_the_search_takes_before_it_starts(
     caplog: pytest.LogCaptureFixture,
 ) -> None:
-    from mdpp_opt.ordering.sparse_routing import default_time_limit
+    from mdpp_opt.ordering.sparse.sparse_routing import default_time_limit
 
     instance = generate_instance(4, 150, seed=6, kind="convex")
     with caplog.at_level(logging.INFO, logger="mdpp_opt"):

@@ -11,7 +11,7 @@ The compiled code reads them packed into one flat float64 buffer (:func:`pack`; 
 exact in a float64 up to ``2^53``): a compiled function takes an array argument at the cost of
 a pointer, while a tuple of twenty arrays costs it a copy of all of them at every call, which
 made each length ten times slower than the lookup in a matrix. The route polish
-(:mod:`mdpp_opt.ordering.polish_kernel`) takes such a buffer where it would take the matrix.
+(:mod:`mdpp_opt.ordering.search.polish_kernel`) takes such a buffer where it would take the matrix.
 The entry points release the GIL.
 """
 

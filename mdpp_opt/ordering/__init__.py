@@ -5,7 +5,7 @@ start and end of each route, and what solvers derive from them, computed once), 
 (deadline, solution limit, stop requests), and an :class:`OrderResult`. Solvers are found by
 name through :mod:`mdpp_opt.ordering.registry` (the names the CLI offers as ``--solver``),
 which imports a solver's module only when it is first asked for; the solver functions live in
-their modules (``mdpp_opt.ordering.routing.routing``).
+their modules (``mdpp_opt.ordering.search.routing.routing``).
 
 The names below are imported on first use (PEP 562), so that importing the registry, as the
 CLI's parser does, imports nothing but the registry: not numpy, OR-Tools or numba.

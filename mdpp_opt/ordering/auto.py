@@ -82,16 +82,16 @@ def auto(
     stop = stop or Stop()
     k, t = problem.size, len(problem.tasks)
     if t <= ENUMERATE_MAX_TASKS:
-        from mdpp_opt.ordering.enumeration import enumerate_orders
+        from mdpp_opt.ordering.exact.enumeration import enumerate_orders
 
         result = enumerate_orders(problem, stop, seed=seed, incumbent=incumbent)
         return replace(result, solver="enumerate")
     if t <= HELD_KARP_MAX_TASKS:
-        from mdpp_opt.ordering.held_karp import held_karp
+        from mdpp_opt.ordering.exact.held_karp import held_karp
 
         result = held_karp(problem, stop, seed=seed, incumbent=incumbent)
         return replace(result, solver="held-karp")
-    from mdpp_opt.ordering.routing import routing
+    from mdpp_opt.ordering.search.routing import routing
 
     if k > CP_SAT_MAX_NODES:
         return replace(routing(problem, stop, seed=seed, incumbent=incumbent), solver="routing")
@@ -107,13 +107,13 @@ def hinted_cp_sat(
     seed: int = 0,
     incumbent: Incumbent | None = None,
 ) -> OrderResult:
-    """The registry's ``cp-sat``: :func:`~mdpp_opt.ordering.cp_sat.cp_sat` hinted with a short
+    """The registry's ``cp-sat``: :func:`~mdpp_opt.ordering.exact.cp_sat.cp_sat` hinted with a short
     routing run (:data:`HINT_SHARE` of the time, at most ``0.2 + k / 100`` seconds).
 
     Without a deadline CP-SAT's default limit applies
-    (:data:`~mdpp_opt.ordering.cp_sat.DEFAULT_TIME_LIMIT`).
+    (:data:`~mdpp_opt.ordering.exact.cp_sat.DEFAULT_TIME_LIMIT`).
     """
-    from mdpp_opt.ordering.cp_sat import DEFAULT_TIME_LIMIT, refuse_too_large
+    from mdpp_opt.ordering.exact.cp_sat import DEFAULT_TIME_LIMIT, refuse_too_large
 
     refuse_too_large(problem)  # at once, not after the routing hint
     stop = (stop or Stop()).or_within(DEFAULT_TIME_LIMIT)
@@ -126,8 +126,8 @@ def _routing_then_proof(
     problem: Problem, stop: Stop, share: float, seed: int, incumbent: Incumbent | None
 ) -> OrderResult:
     """``routing`` for ``share`` of the time, then ``cp-sat`` from its route for the rest."""
-    from mdpp_opt.ordering.cp_sat import cp_sat
-    from mdpp_opt.ordering.routing import routing
+    from mdpp_opt.ordering.exact.cp_sat import cp_sat
+    from mdpp_opt.ordering.search.routing import routing
 
     routed = routing(problem, stop.share(share), seed=seed, incumbent=incumbent, bound=False)
     if stop.requested:

@@ -224,7 +224,7 @@ class Problem:
 
     @property
     def kernel_costs(self) -> object:
-        """What the compiled polish reads the costs from (:mod:`~mdpp_opt.ordering.polish_kernel`):
+        """What the compiled polish reads the costs from (:mod:`~mdpp_opt.ordering.search.polish_kernel`):
         the matrix itself."""
         return self.cost
 

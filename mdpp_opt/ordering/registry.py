@@ -30,10 +30,10 @@ Solver = Callable[..., "OrderResult"]
 
 _MODULES: dict[str, tuple[str, str]] = {
     "auto": ("mdpp_opt.ordering.auto", "auto"),
-    "enumerate": ("mdpp_opt.ordering.enumeration", "enumerate_orders"),
+    "enumerate": ("mdpp_opt.ordering.exact.enumeration", "enumerate_orders"),
     "cp-sat": ("mdpp_opt.ordering.auto", "hinted_cp_sat"),
-    "held-karp": ("mdpp_opt.ordering.held_karp", "held_karp"),
-    "routing": ("mdpp_opt.ordering.routing", "routing"),
+    "held-karp": ("mdpp_opt.ordering.exact.held_karp", "held_karp"),
+    "routing": ("mdpp_opt.ordering.search.routing", "routing"),
 }
 
 _FLEET_MODULES: dict[str, tuple[str, str]] = {
@@ -59,8 +59,8 @@ def prepared_solver(name: str, size: int, fleet: bool = False) -> Solver:
     Everything the solver will import for a problem of that size is imported now (OR-Tools and
     numba take about a second, which a search's time limit should not pay), and when it
     :func:`polishes`, the polish kernel starts compiling, or loading from numba's cache, in the
-    background (:func:`~mdpp_opt.ordering.polish_kernel.warm_up`): the caller may wait for it
-    (:func:`~mdpp_opt.ordering.polish_kernel.ready`) before starting the clock. Small problems
+    background (:func:`~mdpp_opt.ordering.search.polish_kernel.warm_up`): the caller may wait for it
+    (:func:`~mdpp_opt.ordering.search.polish_kernel.ready`) before starting the clock. Small problems
     import neither: ``auto`` orders up to 17 tasks by enumeration or Held-Karp.
 
     Raises
@@ -75,13 +75,13 @@ def prepared_solver(name: str, size: int, fleet: bool = False) -> Solver:
         if fleet_searches(name, size):
             importlib.import_module("mdpp_opt.ordering.fleet.routing")
             importlib.import_module("mdpp_opt.ordering.fleet.moves").warm_up()
-            importlib.import_module("mdpp_opt.ordering.polish_kernel").warm_up()
+            importlib.import_module("mdpp_opt.ordering.search.polish_kernel").warm_up()
         return solver
     if _uses_routing(name, size):
-        importlib.import_module("mdpp_opt.ordering.routing")
-        importlib.import_module("mdpp_opt.ordering.cp_sat")
+        importlib.import_module("mdpp_opt.ordering.search.routing")
+        importlib.import_module("mdpp_opt.ordering.exact.cp_sat")
     if polishes(name, size):
-        importlib.import_module("mdpp_opt.ordering.polish_kernel").warm_up()
+        importlib.import_module("mdpp_opt.ordering.search.polish_kernel").warm_up()
     return solver
 
 
@@ -149,20 +149,20 @@ def expected_seconds(
     if fleet:
         return None
     if sparse:
-        from mdpp_opt.ordering.sparse_routing import expected_seconds as sparse_seconds
+        from mdpp_opt.ordering.sparse.sparse_routing import expected_seconds as sparse_seconds
 
         return sparse_seconds(size)
     from mdpp_opt.ordering import auto
-    from mdpp_opt.ordering.lower_bound import bound_time
+    from mdpp_opt.ordering.bounds.lower_bound import bound_time
 
     if name in ("enumerate", "held-karp") or (name == "auto" and not auto.uses_routing(size)):
         return None
     if name == "cp-sat":
-        from mdpp_opt.ordering.cp_sat import DEFAULT_TIME_LIMIT
+        from mdpp_opt.ordering.exact.cp_sat import DEFAULT_TIME_LIMIT
 
         return DEFAULT_TIME_LIMIT
     if name == "auto" and size <= auto.CP_SAT_MAX_NODES:
         return auto.PROOF_DEFAULT_TIME
-    from mdpp_opt.ordering.routing import default_time_limit
+    from mdpp_opt.ordering.search.routing import default_time_limit
 
     return default_time_limit(size) + bound_time(size)

@@ -20,7 +20,7 @@ Constraints:
 
 1. ``AddCircuit`` per robot over ``x^r``, the loops ``z^r`` and ``w_r``, and for an open route
    the constant arc ``e_r -> s_r = 1`` (the path ``s_r .. e_r`` closed into a circuit, as in
-   :mod:`mdpp_opt.ordering.circuit`). CP-SAT accepts a circuit whose nodes are all self-looped
+   :mod:`mdpp_opt.ordering.exact.circuit`). CP-SAT accepts a circuit whose nodes are all self-looped
    (an empty circuit), so a closed robot doing nothing is ``w_r = 1`` and every ``z^r_t = 1``;
    ``w_r => z^r_t`` for every ``t`` stops the tasks from forming a circuit of their own while
    the depot loops. An open robot doing nothing uses the arc ``s_r -> e_r``.
@@ -93,8 +93,8 @@ from mdpp_opt.ordering.fleet.objective import (
 )
 from mdpp_opt.ordering.problem import CP_SAT_RESOLUTION, MAKESPAN, Problem
 from mdpp_opt.ordering.result import FEASIBLE, OPTIMAL, Incumbent, OrderResult, Route, offered
+from mdpp_opt.ordering.search.worker import run_cancellable
 from mdpp_opt.ordering.stop import Stop
-from mdpp_opt.ordering.worker import run_cancellable
 
 DEFAULT_TIME_LIMIT = 60.0
 """Seconds when the caller gives no limit (as the one-route ``cp-sat``)."""
@@ -648,7 +648,7 @@ def _solve(
     recorder: _Recorder,
 ) -> tuple[int, cp_model.CpSolver]:
     """CP-SAT on ``model`` until ``stop``, in a worker thread the stop requests can end
-    (:func:`~mdpp_opt.ordering.worker.run_cancellable`, as the one-route model)."""
+    (:func:`~mdpp_opt.ordering.search.worker.run_cancellable`, as the one-route model)."""
     solver = cp_model.CpSolver()
     solver.parameters.max_time_in_seconds = max(0.01, min(stop.remaining(), 1e9))
     solver.parameters.num_workers = workers

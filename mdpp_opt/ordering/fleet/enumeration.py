@@ -29,7 +29,7 @@ the least makespan, as the subset DP (:mod:`~mdpp_opt.ordering.fleet.subsets`) c
 Scanning in blocks, the search keeps the Pareto front of (makespan, total) within that band
 of the least makespan so far, so a later, smaller makespan cannot drop a candidate it needs.
 
-Permutations are scored in blocks as in :mod:`mdpp_opt.ordering.enumeration` (every prefix
+Permutations are scored in blocks as in :mod:`mdpp_opt.ordering.exact.enumeration` (every prefix
 of the first ``t - 7`` tasks times all ``7!`` orders of the rest); for a block the segment
 table ``\\ell_r(i, j)`` of every robot is one numpy expression, and every cut of the block is
 one gather from it.

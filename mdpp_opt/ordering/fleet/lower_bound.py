@@ -21,7 +21,7 @@ costs (or less, asymmetric), and the chaining edges cost ``0``; so the cheapest 
 cycle of ``G'`` is no longer than the best fleet solution's total. Edges of the third kind are
 used by no fleet solution, and any cost is allowed on them (lowering a cost can only lower the
 cheapest cycle, which keeps the bound valid; ``B`` just keeps them out of the 1-trees). The
-Held-Karp bound of ``G'`` (:func:`mdpp_opt.ordering.lower_bound.lower_bound`: subgradient
+Held-Karp bound of ``G'`` (:func:`mdpp_opt.ordering.bounds.lower_bound.lower_bound`: subgradient
 optimisation of the 1-tree bound, valid at every iterate) is then a lower bound on the total.
 It needs no triangle inequality: it bounds cycles over the given edge costs.
 
@@ -39,8 +39,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from mdpp_opt.ordering.bounds.lower_bound import bound_time, lower_bound
 from mdpp_opt.ordering.fleet.objective import LIMIT_TOLERANCE
-from mdpp_opt.ordering.lower_bound import bound_time, lower_bound
 from mdpp_opt.ordering.problem import MAKESPAN, Problem
 from mdpp_opt.ordering.stop import Stop
 
@@ -112,7 +112,7 @@ def fleet_lower_bound(
         A fleet problem (one route or several; symmetric costs or not).
     stop
         Deadline of the subgradient iterations (default
-        :func:`~mdpp_opt.ordering.lower_bound.bound_time` of the chained graph's size) and
+        :func:`~mdpp_opt.ordering.bounds.lower_bound.bound_time` of the chained graph's size) and
         stop requests; any stopping point gives a valid bound.
     upper_total
         The total length of a known fleet solution (sharpens the subgradient steps).

@@ -4,7 +4,7 @@ recreate, and the iterated search that uses them.
 :mod:`mdpp_opt.ordering.fleet.search` drives these in batches; the moves and the acceptance rule
 are written down in ``models/fleet.md`` ("Routing, moves between routes, and the lower bound").
 Everything works on numpy arrays so that numba can compile it (``cache=True``; the cache
-location is the polish kernel's, :mod:`mdpp_opt.ordering.polish_kernel`); the entry points
+location is the polish kernel's, :mod:`mdpp_opt.ordering.search.polish_kernel`); the entry points
 release the GIL, so two lanes in two threads use two cores. Nothing is compiled at import:
 :func:`warm_up` compiles (or loads) in a background thread, :func:`ready` waits for it.
 
@@ -34,7 +34,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from mdpp_opt.ordering import polish_kernel  # noqa: F401 - sets numba's cache location
+from mdpp_opt.ordering.search import polish_kernel  # noqa: F401 - sets numba's cache location
 
 EPS = 1e-10
 """Gains at or below this are no gains (float noise)."""

@@ -20,7 +20,7 @@ from collections.abc import Callable
 
 from ortools.constraint_solver import pywrapcp, routing_enums_pb2
 
-from mdpp_opt.ordering import polish_kernel
+from mdpp_opt.ordering.bounds.lower_bound import bound_time
 from mdpp_opt.ordering.fleet import moves
 from mdpp_opt.ordering.fleet.lower_bound import fleet_lower_bound
 from mdpp_opt.ordering.fleet.objective import (
@@ -33,7 +33,6 @@ from mdpp_opt.ordering.fleet.objective import (
     within_limits,
 )
 from mdpp_opt.ordering.fleet.search import greedy_routes, improve
-from mdpp_opt.ordering.lower_bound import bound_time
 from mdpp_opt.ordering.problem import MAKESPAN, ROUTING_RESOLUTION, Problem
 from mdpp_opt.ordering.result import (
     FEASIBLE,
@@ -43,9 +42,10 @@ from mdpp_opt.ordering.result import (
     Route,
     offered,
 )
-from mdpp_opt.ordering.routing import default_time_limit, routing
+from mdpp_opt.ordering.search import polish_kernel
+from mdpp_opt.ordering.search.routing import default_time_limit, routing
+from mdpp_opt.ordering.search.worker import run_cancellable
 from mdpp_opt.ordering.stop import Stop
-from mdpp_opt.ordering.worker import run_cancellable
 
 _FIRST_SOLUTION = routing_enums_pb2.FirstSolutionStrategy
 _METAHEURISTIC = routing_enums_pb2.LocalSearchMetaheuristic
@@ -61,7 +61,7 @@ under the makespan objective; the arc costs, the total, break ties."""
 
 BOUND_SHARE = 0.25
 """Most of a caller's time limit the lower bound may take; without a limit it gets
-:func:`~mdpp_opt.ordering.lower_bound.bound_time` on top of :func:`default_time_limit`."""
+:func:`~mdpp_opt.ordering.bounds.lower_bound.bound_time` on top of :func:`default_time_limit`."""
 
 # Least time between two extractions of the plan inside OR-Tools' solution callback.
 _OFFER_INTERVAL = 0.25
@@ -113,7 +113,7 @@ def fleet_routing(
 
     Notes
     -----
-    One robot without a limit is the single-route problem: :func:`~mdpp_opt.ordering.routing.
+    One robot without a limit is the single-route problem: :func:`~mdpp_opt.ordering.search.routing.
     routing` plans it. Otherwise the OR-Tools model is ``RoutingIndexManager(k, m, starts,
     ends)``, arc costs ``rint(c_ij * scale)`` registered with ``RegisterTransitMatrix``, and a
     distance dimension over the same transit with each robot's capacity
@@ -244,7 +244,7 @@ def first_routes(
     if stop.requested:
         return None
     # As in the single-route solver: the search runs in a worker thread, cancelled on a stop
-    # request once it has a plan (mdpp_opt.ordering.worker).
+    # request once it has a plan (mdpp_opt.ordering.search.worker).
     solution = run_cancellable(
         lambda: model.SolveWithParameters(params),
         model.CancelSearch,

@@ -16,14 +16,14 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from mdpp_opt.ordering import polish_kernel
 from mdpp_opt.ordering.candidates import nearest
 from mdpp_opt.ordering.fleet import moves
 from mdpp_opt.ordering.fleet.objective import LIMIT_TOLERANCE, route_lengths, score
-from mdpp_opt.ordering.polish import polish
-from mdpp_opt.ordering.portfolio import polish_lanes
 from mdpp_opt.ordering.problem import MAKESPAN, Problem
 from mdpp_opt.ordering.result import Route
+from mdpp_opt.ordering.search import polish_kernel
+from mdpp_opt.ordering.search.polish import polish
+from mdpp_opt.ordering.search.portfolio import polish_lanes
 from mdpp_opt.ordering.stop import Stop
 
 BATCH_SECONDS = 0.05
@@ -268,7 +268,7 @@ def polish_routes(
     problem: Problem, routes: Sequence[Route], stop: Stop, *, seed: int
 ) -> list[Route]:
     """Each route through its own nodes shortened by the single-route polish
-    (:func:`~mdpp_opt.ordering.polish.polish`; symmetric costs, routes of 8 nodes or more).
+    (:func:`~mdpp_opt.ordering.search.polish.polish`; symmetric costs, routes of 8 nodes or more).
 
     A shorter route never raises the makespan or the total and keeps its limit. With a
     ``solution_limit`` each route gets :data:`POLISH_KICKS` kicks; else the routes share the

@@ -4,7 +4,7 @@ OR-Tools' local search pays ``O(k)`` per move on one long route; here a move cos
 evaluate (neighbour lists, position array) and ``O(min(L, k - L))`` to apply (the shorter side
 of the cycle is reversed), so the rest of the time budget goes much further. See
 ``models/routing.md`` ("Polishing the route"). The moves and kicks are compiled
-(:mod:`mdpp_opt.ordering.polish_kernel`); this module drives them in batches, between which it
+(:mod:`mdpp_opt.ordering.search.polish_kernel`); this module drives them in batches, between which it
 watches the deadline and the stop request and offers improvements.
 
 The route is handled as a cycle: an open path ``start ... end`` is closed by the arc
@@ -21,9 +21,9 @@ from collections.abc import Callable
 
 import numpy as np
 
-from mdpp_opt.ordering import polish_kernel as kernel
 from mdpp_opt.ordering.problem import Problem
 from mdpp_opt.ordering.result import Route
+from mdpp_opt.ordering.search import polish_kernel as kernel
 from mdpp_opt.ordering.stop import Stop
 
 CHAIN_DEPTH = 5
@@ -84,7 +84,7 @@ def polish(
     tuple of int
         A route with the same ends, never longer than ``sequence``. When the compiled kernel
         is not ready by the deadline (a first run after installation,
-        :func:`~mdpp_opt.ordering.polish_kernel.ready`), ``sequence`` itself.
+        :func:`~mdpp_opt.ordering.search.polish_kernel.ready`), ``sequence`` itself.
     """
     stop = stop or Stop()
     original = tuple(int(v) for v in sequence)

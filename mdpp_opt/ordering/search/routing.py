@@ -3,10 +3,10 @@
 The engine for long task lists (hundreds to thousands of tasks). OR-Tools' routing model (one
 vehicle from ``start`` to ``end``, every task a mandatory node) finds a first route and improves
 it by guided local search on the whole route (short routes) or region by region
-(:mod:`mdpp_opt.ordering.routing_lns`, long routes); from
+(:mod:`mdpp_opt.ordering.search.routing_lns`, long routes); from
 :data:`~mdpp_opt.ordering.problem.POLISH_MIN_NODES` nodes on
 (symmetric costs) the second half of the time (70% up to 200 nodes) goes to the polish
-portfolio (:mod:`mdpp_opt.ordering.portfolio`). It proves nothing by itself, so its result is
+portfolio (:mod:`mdpp_opt.ordering.search.portfolio`). It proves nothing by itself, so its result is
 ``"feasible"`` with a Held-Karp ``lower_bound`` that certifies the gap (``"optimal"`` only when
 that bound meets the length). See ``models/routing.md``.
 """
@@ -19,10 +19,7 @@ from collections.abc import Callable
 from ortools.constraint_solver import pywrapcp, routing_enums_pb2
 
 from mdpp_opt.errors import SolverError
-from mdpp_opt.ordering import polish_kernel
-from mdpp_opt.ordering.closed_tour import as_closed, as_open, opened
-from mdpp_opt.ordering.lower_bound import bound_time, lower_bound
-from mdpp_opt.ordering.portfolio import polish_portfolio
+from mdpp_opt.ordering.bounds.lower_bound import bound_time, lower_bound
 from mdpp_opt.ordering.problem import ROUTING_RESOLUTION, Problem
 from mdpp_opt.ordering.result import (
     FEASIBLE,
@@ -33,9 +30,12 @@ from mdpp_opt.ordering.result import (
     offered,
     trivial_result,
 )
-from mdpp_opt.ordering.routing_lns import REGION_SIZE, improve_by_regions
+from mdpp_opt.ordering.search import polish_kernel
+from mdpp_opt.ordering.search.closed_tour import as_closed, as_open, opened
+from mdpp_opt.ordering.search.portfolio import polish_portfolio
+from mdpp_opt.ordering.search.routing_lns import REGION_SIZE, improve_by_regions
+from mdpp_opt.ordering.search.worker import run_cancellable
 from mdpp_opt.ordering.stop import Stop
-from mdpp_opt.ordering.worker import run_cancellable
 
 _FIRST_SOLUTION = routing_enums_pb2.FirstSolutionStrategy
 _TIMEOUT = routing_enums_pb2.RoutingSearchStatus.ROUTING_FAIL_TIMEOUT
@@ -43,7 +43,7 @@ _METAHEURISTIC = routing_enums_pb2.LocalSearchMetaheuristic
 
 LNS_MIN_NODES = 100
 """From this many nodes on (symmetric costs), the route is improved region by region
-(:mod:`mdpp_opt.ordering.routing_lns`) instead of by guided local search on the whole route."""
+(:mod:`mdpp_opt.ordering.search.routing_lns`) instead of by guided local search on the whole route."""
 
 WHOLE_ROUTE_MAX_NODES = 600
 """Below this many nodes the region search starts from a guided local search on the whole route
@@ -66,7 +66,7 @@ POLISH_SMALL_MAX_NODES = 200
 
 BOUND_SHARE = 0.25
 """Most of a caller's time limit the lower bound may take (so ``--time-limit`` bounds the whole
-ordering phase); without a limit the bound gets :func:`~mdpp_opt.ordering.lower_bound.bound_time`
+ordering phase); without a limit the bound gets :func:`~mdpp_opt.ordering.bounds.lower_bound.bound_time`
 on top of :func:`default_time_limit`."""
 
 # Solutions of guided local search per region when the search must be repeatable.
@@ -83,7 +83,7 @@ def default_time_limit(k: int) -> float:
 
 def region_size(k: int) -> int:
     """Nodes freed per region step: a quarter of the route, between 25 and
-    :data:`~mdpp_opt.ordering.routing_lns.REGION_SIZE` (regions of 30 beat 50 and 80 on
+    :data:`~mdpp_opt.ordering.search.routing_lns.REGION_SIZE` (regions of 30 beat 50 and 80 on
     100-150-node TSPLIB instances; on 1,000 nodes 30-80 are alike)."""
     return int(min(REGION_SIZE, max(25, k // 4)))
 
@@ -106,7 +106,7 @@ def routing(
     stop
         Deadline for the search and the lower bound together (the bound gets at most
         :data:`BOUND_SHARE`; without a deadline the search gets :func:`default_time_limit` and
-        the bound :func:`~mdpp_opt.ordering.lower_bound.bound_time` on top) and stop requests,
+        the bound :func:`~mdpp_opt.ordering.bounds.lower_bound.bound_time` on top) and stop requests,
         which end the search within about ``0.1`` s with the best route so far. With a
         ``solution_limit``, for repeatable results: OR-Tools' local search stops after that
         many solutions, the region search after that many regions (each bounded by a number of
@@ -118,7 +118,7 @@ def routing(
     incumbent
         Receives improving routes during the search.
     bound
-        Compute a Held-Karp lower bound for the result (:mod:`mdpp_opt.ordering.lower_bound`).
+        Compute a Held-Karp lower bound for the result (:mod:`mdpp_opt.ordering.bounds.lower_bound`).
     polish
         On :attr:`~mdpp_opt.ordering.problem.Problem.polishable` problems, give OR-Tools the first
         part of the search time and the polish portfolio the rest (:data:`POLISH_SHARE`,
@@ -310,11 +310,11 @@ def _improve_by_regions(
     seed: int,
     offer: Callable[[Route, float], None],
 ) -> Route:
-    """Run :func:`~mdpp_opt.ordering.routing_lns.improve_by_regions` on a first route.
+    """Run :func:`~mdpp_opt.ordering.search.routing_lns.improve_by_regions` on a first route.
 
     With a ``solution_limit`` the search takes that many region steps, each bounded by a fixed
     number of OR-Tools solutions rather than by time, so it repeats exactly for a given seed.
-    A closed tour is searched as the open path of :func:`~mdpp_opt.ordering.closed_tour.opened`.
+    A closed tour is searched as the open path of :func:`~mdpp_opt.ordering.search.closed_tour.opened`.
     """
     closed = problem.closed
     searched = opened(problem) if closed else problem

@@ -75,7 +75,7 @@ def greedy_route(problem: object) -> Route:
     Parameters
     ----------
     problem
-        A :class:`~mdpp_opt.ordering.sparse_problem.SparseProblem` (``candidates``,
+        A :class:`~mdpp_opt.ordering.sparse.sparse_problem.SparseProblem` (``candidates``,
         ``points``, ``cost``, ``start``, ``end``).
     """
     near = np.asarray(problem.candidates)

@@ -5,7 +5,7 @@ geodesics of :class:`~mdpp_opt.geometry.sparse_distances.SparseDistances`, compu
 ``problem.cost[i, j]`` and ``problem.cost[rows, cols]`` read like the matrix, the polish reads
 them compiled (:attr:`kernel_costs`), and the candidate lists are the terminals' nearest by
 geodesic length, kept with the distances. Only the routing solver, and ``auto`` through it,
-take such a problem (:mod:`mdpp_opt.ordering.sparse_routing`); the others need the matrix.
+take such a problem (:mod:`mdpp_opt.ordering.sparse.sparse_routing`); the others need the matrix.
 """
 
 from __future__ import annotations
@@ -94,8 +94,8 @@ class SparseProblem(Problem):
         return self.cost.route_length(np.asarray(sequence, dtype=np.int64))
 
     def nearest_neighbour(self) -> tuple[int, ...]:
-        """The greedy route (:func:`~mdpp_opt.ordering.greedy.greedy_route`): what a stop
+        """The greedy route (:func:`~mdpp_opt.ordering.sparse.greedy.greedy_route`): what a stop
         before any search returns (a nearest-neighbour walk would need ``O(k^2)``)."""
-        from mdpp_opt.ordering.greedy import greedy_route
+        from mdpp_opt.ordering.sparse.greedy import greedy_route
 
         return greedy_route(self)

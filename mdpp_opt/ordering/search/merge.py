@@ -3,7 +3,7 @@
 Independent local-search runs end in different local optima that share most of their arcs and
 differ in a few places, each run right in some of them. The union of their arcs is a sparse
 graph (about ``1.2 k`` arcs for ``k`` nodes) in which the best route, found exactly by the
-circuit model (:mod:`mdpp_opt.ordering.circuit`), takes the better choice in every place at
+circuit model (:mod:`mdpp_opt.ordering.exact.circuit`), takes the better choice in every place at
 once (Cook and Seymour's tour merging). See ``models/routing.md`` ("Merging polished routes").
 """
 
@@ -15,7 +15,7 @@ from collections.abc import Sequence
 import numpy as np
 from ortools.sat.python import cp_model
 
-from mdpp_opt.ordering.circuit import arcs_allowed, circuit_model, solve_circuit
+from mdpp_opt.ordering.exact.circuit import arcs_allowed, circuit_model, solve_circuit
 from mdpp_opt.ordering.problem import CP_SAT_RESOLUTION, Problem, scaled_integer_costs
 from mdpp_opt.ordering.result import Route
 from mdpp_opt.ordering.stop import Stop

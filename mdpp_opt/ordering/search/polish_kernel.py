@@ -1,6 +1,6 @@
 """The compiled inner loops of the route polish: 2-opt, Or-opt, Lin-Kernighan chains, kicks.
 
-:mod:`mdpp_opt.ordering.polish` drives these; the moves, their order and the acceptance rule
+:mod:`mdpp_opt.ordering.search.polish` drives these; the moves, their order and the acceptance rule
 are written down in ``models/routing.md`` ("Polishing the route"). Everything here works on
 numpy arrays so that numba can compile it (``cache=True``: once per installation, then loaded
 from the cache, see :func:`_cache_location`); the entry points release the GIL, so runs in

@@ -1,14 +1,14 @@
 """The routing solver for task lists too long for a dense matrix (``models/sparse_routing.md``).
 
 OR-Tools' routing model needs every arc's cost up front, ``k^2`` integers, so on a
-:class:`~mdpp_opt.ordering.sparse_problem.SparseProblem` the route comes from the parts that
+:class:`~mdpp_opt.ordering.sparse.sparse_problem.SparseProblem` the route comes from the parts that
 need only the candidate arcs and lengths on demand:
 
-1. the greedy route on the candidate arcs (:mod:`mdpp_opt.ordering.greedy`);
+1. the greedy route on the candidate arcs (:mod:`mdpp_opt.ordering.sparse.greedy`);
 2. the polish (2-opt, Or-opt, Lin-Kernighan chains over the candidates, then local
-   double-bridge kicks, :mod:`mdpp_opt.ordering.polish`);
+   double-bridge kicks, :mod:`mdpp_opt.ordering.search.polish`);
 3. meanwhile, on the second core, a lower bound valid without the matrix
-   (:mod:`mdpp_opt.ordering.sparse_bound`), so every plan reports its gap.
+   (:mod:`mdpp_opt.ordering.sparse.sparse_bound`), so every plan reports its gap.
 
 A second polish run on the second core, merged with the first, was measured and left out: at
 10,000 tasks the tour merge (CP-SAT over the union of the two routes' arcs) needs a minute to
@@ -21,10 +21,6 @@ import threading
 import time
 from dataclasses import replace
 
-from mdpp_opt.ordering import polish_kernel
-from mdpp_opt.ordering.greedy import greedy_route
-from mdpp_opt.ordering.polish import polish
-from mdpp_opt.ordering.portfolio import polish_lanes
 from mdpp_opt.ordering.result import (
     FEASIBLE,
     OPTIMAL,
@@ -34,8 +30,12 @@ from mdpp_opt.ordering.result import (
     offered,
     trivial_result,
 )
-from mdpp_opt.ordering.sparse_bound import sparse_bound_time, sparse_lower_bound
-from mdpp_opt.ordering.sparse_problem import SparseProblem
+from mdpp_opt.ordering.search import polish_kernel
+from mdpp_opt.ordering.search.polish import polish
+from mdpp_opt.ordering.search.portfolio import polish_lanes
+from mdpp_opt.ordering.sparse.greedy import greedy_route
+from mdpp_opt.ordering.sparse.sparse_bound import sparse_bound_time, sparse_lower_bound
+from mdpp_opt.ordering.sparse.sparse_problem import SparseProblem
 from mdpp_opt.ordering.stop import Stop
 
 SECONDS_PER_NODE = 0.002
@@ -90,7 +90,7 @@ def sparse_routing(
         Deadline for the search and the bound together (without one the search gets
         :func:`default_time_limit`), and stop requests, which end the search within about
         0.1 s with the best route so far. The bound runs beside the search on a second core,
-        for at most :func:`~mdpp_opt.ordering.sparse_bound.sparse_bound_time`; on one core
+        for at most :func:`~mdpp_opt.ordering.sparse.sparse_bound.sparse_bound_time`; on one core
         after it, for at most :data:`BOUND_SHARE` of the limit. A ``solution_limit`` bounds
         the polish's kicks instead (repeatable for a seed).
     seed
@@ -173,7 +173,7 @@ def sparse_routing(
 
 
 def _bound(problem: SparseProblem, stop: Stop, upper: float) -> float:
-    """The lower bound of :func:`~mdpp_opt.ordering.sparse_bound.sparse_lower_bound`."""
+    """The lower bound of :func:`~mdpp_opt.ordering.sparse.sparse_bound.sparse_lower_bound`."""
     cost = problem.cost
     return sparse_lower_bound(
         problem.points,

@@ -17,8 +17,8 @@ import numpy as np
 from ortools.sat.python import cp_model
 
 from mdpp_opt.ordering.result import Route
+from mdpp_opt.ordering.search.worker import run_cancellable
 from mdpp_opt.ordering.stop import Stop
-from mdpp_opt.ordering.worker import run_cancellable
 
 
 @dataclass(frozen=True, eq=False)
@@ -130,7 +130,7 @@ def solve_circuit(
 ) -> tuple[int, cp_model.CpSolver]:
     """Run CP-SAT on ``circuit`` until ``stop`` (its deadline, or a stop request).
 
-    The search runs in a worker thread (:func:`~mdpp_opt.ordering.worker.run_cancellable`) so
+    The search runs in a worker thread (:func:`~mdpp_opt.ordering.search.worker.run_cancellable`) so
     that this thread stays free for Python's Ctrl-C handler and watches the stop requests.
 
     Returns

@@ -1,6 +1,6 @@
 """The compiled inner loops of the sparse lower bound: star weights, hub tree, Kruskal.
 
-:mod:`mdpp_opt.ordering.sparse_bound` drives these; the model is ``models/sparse_bound.md``.
+:mod:`mdpp_opt.ordering.sparse.sparse_bound` drives these; the model is ``models/sparse_bound.md``.
 The star edge of tree node ``i`` (every node but the 1-tree's special one) weighs
 ``pi_i + b_i``, where ``b_i`` must be at most ``|p_i - p_j| + pi_j`` for every tree node
 ``j != i`` that is not ``i``'s neighbour in ``G`` (for those, ``|p_i - p_j| >= max(R_i, R_j)``,
@@ -19,7 +19,7 @@ so ``R`` may enter every term). :func:`star_bounds` takes the minimum over three
 
 Nodes are numbered cell by cell over a grid of square cells of side ``width``: cell ``c``
 holds nodes ``first[c]:first[c + 1]``, so a row of cells is one run of nodes. Compiled with
-``cache=True`` (the cache location set as for :mod:`~mdpp_opt.ordering.polish_kernel`);
+``cache=True`` (the cache location set as for :mod:`~mdpp_opt.ordering.search.polish_kernel`);
 everything releases the GIL.
 """
 
@@ -33,7 +33,7 @@ from numba import njit
 
 # Imported for its side effect: it points numba's cache somewhere writable (also for a
 # read-only install), so that ``cache=True`` below compiles once per installation.
-from mdpp_opt.ordering import polish_kernel  # noqa: F401
+from mdpp_opt.ordering.search import polish_kernel  # noqa: F401
 
 INNER = 2
 """Cells each side of a node's own cell whose nodes :func:`star_bounds` takes one by one. With

@@ -3,7 +3,7 @@
 When there is time for several runs (:func:`merge_runs`), the routing solver's time for the
 polish is split between runs, the first from the OR-Tools route and the others from random
 orders, :func:`polish_lanes` of them at a time in threads (the compiled kernel releases the
-GIL), and their routes are merged by :func:`~mdpp_opt.ordering.merge.merge_routes`; otherwise
+GIL), and their routes are merged by :func:`~mdpp_opt.ordering.search.merge.merge_routes`; otherwise
 one run takes it all. See ``models/routing.md`` ("Merging polished routes").
 """
 
@@ -17,11 +17,11 @@ from collections.abc import Callable
 
 import numpy as np
 
-from mdpp_opt.ordering import polish_kernel
-from mdpp_opt.ordering.merge import merge_routes
-from mdpp_opt.ordering.polish import polish
 from mdpp_opt.ordering.problem import Problem
 from mdpp_opt.ordering.result import Route
+from mdpp_opt.ordering.search import polish_kernel
+from mdpp_opt.ordering.search.merge import merge_routes
+from mdpp_opt.ordering.search.polish import polish
 from mdpp_opt.ordering.stop import Stop, StopRequest
 
 KICKS_PER_SOLUTION = 10
@@ -103,7 +103,7 @@ def polish_portfolio(
     -------
     tuple of int
         Never longer than ``sequence``; ``sequence`` itself when the compiled kernel is not
-        ready by the deadline (:func:`~mdpp_opt.ordering.polish_kernel.ready`).
+        ready by the deadline (:func:`~mdpp_opt.ordering.search.polish_kernel.ready`).
     """
     if not polish_kernel.ready(stop.remaining() if stop.timed else None):
         return sequence  # a first run after installation, still compiling at the deadline

@@ -1,6 +1,6 @@
 """Held-Karp lower bound without a dense matrix: a 1-tree over near neighbours, made valid.
 
-:mod:`mdpp_opt.ordering.lower_bound` needs all ``k x k`` costs. Here only the arcs between
+:mod:`mdpp_opt.ordering.bounds.lower_bound` needs all ``k x k`` costs. Here only the arcs between
 Euclidean near neighbours are priced (their true costs, from the caller's arc-length oracle);
 any other arc is bounded from below by its straight line, which no geodesic among obstacles
 can beat. Memory is ``O(k * neighbours)``; a subgradient iteration is a Kruskal over
@@ -20,12 +20,12 @@ validity argument, step by step, are in ``models/sparse_bound.md``; in short:
 3. **Repair**: a spanning tree of ``G`` alone can be heavier than the complete graph's, so it
    is no bound. Let ``b_i`` be at most ``|p_i - p_j| + pi_j`` for every tree node ``j != i``
    that is not ``i``'s neighbour in ``G``
-   (:func:`~mdpp_opt.ordering.sparse_bound_kernel.star_bounds`), so that every pair outside
+   (:func:`~mdpp_opt.ordering.sparse.sparse_bound_kernel.star_bounds`), so that every pair outside
    ``G`` has ``c'_ij >= max(a_i, a_j)`` with ``a_i = pi_i + b_i``. The tree nodes fall into
    groups (blocks of grid cells), each with a hub; add a star edge ``(i, hub)`` of weight
    ``a_i`` from every tree node to its group's hub, and a minimum spanning tree between the
    hubs under ``beta``, a lower bound on ``c'`` between two groups
-   (:func:`~mdpp_opt.ordering.sparse_bound_kernel.hub_tree`). A pair outside ``G`` is then a
+   (:func:`~mdpp_opt.ordering.sparse.sparse_bound_kernel.hub_tree`). A pair outside ``G`` is then a
    heaviest edge of the cycle ``i - hub - ... - hub - j``, so the cycle property removes it
    from the complete graph plus those edges without changing the weight of a minimum
    spanning tree: ``MST(G + repair) <= MST(complete graph)``. The second edge at ``start``
@@ -33,7 +33,7 @@ validity argument, step by step, are in ``models/sparse_bound.md``; in short:
    that place), or ``pi_start + b_start`` if that is smaller.
 4. **Ascent**: the subgradient ``deg(i) - 2`` of that 1-tree (a repair edge counts for the
    nodes whose penalties its weight depends on, not for the hubs) steers ``pi`` with the
-   schedule of :mod:`~mdpp_opt.ordering.lower_bound` (Volgenant-Jonker smoothing, a
+   schedule of :mod:`~mdpp_opt.ordering.bounds.lower_bound` (Volgenant-Jonker smoothing, a
    multiplier that halves when the bound stalls), but with Polyak steps aimed 3% above the
    best bound so far (at most at a known route's length ``upper``). Every iterate is a valid
    bound; the best one is returned, less ``1e-9`` of itself for the float sums.
@@ -48,7 +48,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from mdpp_opt.ordering.sparse_bound_kernel import (
+from mdpp_opt.ordering.sparse.sparse_bound_kernel import (
     Layout,
     group_minima,
     hub_tree,

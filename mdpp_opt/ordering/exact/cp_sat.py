@@ -8,8 +8,8 @@ import time
 from ortools.sat.python import cp_model
 
 from mdpp_opt.errors import SolverError
-from mdpp_opt.ordering.circuit import Circuit, arcs_allowed, circuit_model, solve_circuit
-from mdpp_opt.ordering.lower_bound import bound_time, lower_bound
+from mdpp_opt.ordering.bounds.lower_bound import bound_time, lower_bound
+from mdpp_opt.ordering.exact.circuit import Circuit, arcs_allowed, circuit_model, solve_circuit
 from mdpp_opt.ordering.problem import CP_SAT_RESOLUTION, Problem
 from mdpp_opt.ordering.result import (
     FEASIBLE,
@@ -109,7 +109,7 @@ def cp_sat(
 
     Notes
     -----
-    The circuit model of :mod:`mdpp_opt.ordering.circuit` over every arc, with
+    The circuit model of :mod:`mdpp_opt.ordering.exact.circuit` over every arc, with
     ``objective >= HK`` from the 1-tree bound. See ``models/cp_sat.md``.
     """
     stop = (stop or Stop()).or_within(DEFAULT_TIME_LIMIT)

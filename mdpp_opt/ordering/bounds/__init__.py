@@ -1,0 +1,1 @@
+"""Lower bounds on a dense F (Held-Karp 1-tree)."""

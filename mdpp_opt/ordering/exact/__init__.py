@@ -1,0 +1,1 @@
+"""Exact ordering solvers: enumeration, Held-Karp, CP-SAT and the circuit model they share."""
