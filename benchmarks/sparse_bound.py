@@ -7,7 +7,8 @@ Run by hand, never from the tests (about four minutes with the defaults)::
 
 Random points in a 1000 x 1000 square (``uniform``), or around 1 cluster centre per 50 points
 (``clustered``, Gaussian spread 10), an open path from node 0 to the last node, Euclidean
-costs. Each line gives the sparse bound (:func:`~mdpp_opt.ordering.sparse.sparse_bound.sparse_lower_bound`
+costs. Each line gives the sparse bound
+(:func:`~mdpp_opt.ordering.sparse.sparse_bound.sparse_lower_bound`
 with its default time, :func:`~mdpp_opt.ordering.sparse.sparse_bound.sparse_bound_time`) and its
 seconds; up to ``--dense-max`` nodes the dense Held-Karp bound
 (:func:`~mdpp_opt.ordering.bounds.lower_bound.lower_bound` on the full matrix, ``--dense-seconds``

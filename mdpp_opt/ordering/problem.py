@@ -224,8 +224,8 @@ class Problem:
 
     @property
     def kernel_costs(self) -> object:
-        """What the compiled polish reads the costs from (:mod:`~mdpp_opt.ordering.search.polish_kernel`):
-        the matrix itself."""
+        """What the compiled polish reads the costs from
+        (:mod:`~mdpp_opt.ordering.search.polish_kernel`): the matrix itself."""
         return self.cost
 
     @cached_property

@@ -59,9 +59,9 @@ def prepared_solver(name: str, size: int, fleet: bool = False) -> Solver:
     Everything the solver will import for a problem of that size is imported now (OR-Tools and
     numba take about a second, which a search's time limit should not pay), and when it
     :func:`polishes`, the polish kernel starts compiling, or loading from numba's cache, in the
-    background (:func:`~mdpp_opt.ordering.search.polish_kernel.warm_up`): the caller may wait for it
-    (:func:`~mdpp_opt.ordering.search.polish_kernel.ready`) before starting the clock. Small problems
-    import neither: ``auto`` orders up to 17 tasks by enumeration or Held-Karp.
+    background (:func:`~mdpp_opt.ordering.search.polish_kernel.warm_up`): the caller may wait
+    for it (:func:`~mdpp_opt.ordering.search.polish_kernel.ready`) before starting the clock.
+    Small problems import neither: ``auto`` orders up to 17 tasks by enumeration or Held-Karp.
 
     Raises
     ------

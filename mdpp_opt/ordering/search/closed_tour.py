@@ -1,9 +1,9 @@
 """Closed tours as open paths, for the searches that want every node exactly once.
 
 A closed tour visits its start first and last. The region search
-(:mod:`mdpp_opt.ordering.search.routing_lns`) numbers route positions by node, so the returning start
-gets a node of its own: a copy of the start's row and column as node ``k``, zero apart from the
-start. A path from the start to the copy is the closed tour, arc for arc and at the same length.
+(:mod:`mdpp_opt.ordering.search.routing_lns`) numbers route positions by node, so the returning
+start gets a node of its own: a copy of the start's row and column as node ``k``, zero apart from
+the start. A path from the start to the copy is the closed tour, arc for arc and at the same length.
 """
 
 from __future__ import annotations

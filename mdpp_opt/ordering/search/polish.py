@@ -4,8 +4,8 @@ OR-Tools' local search pays ``O(k)`` per move on one long route; here a move cos
 evaluate (neighbour lists, position array) and ``O(min(L, k - L))`` to apply (the shorter side
 of the cycle is reversed), so the rest of the time budget goes much further. See
 ``models/routing.md`` ("Polishing the route"). The moves and kicks are compiled
-(:mod:`mdpp_opt.ordering.search.polish_kernel`); this module drives them in batches, between which it
-watches the deadline and the stop request and offers improvements.
+(:mod:`mdpp_opt.ordering.search.polish_kernel`); this module drives them in batches, between which
+it watches the deadline and the stop request and offers improvements.
 
 The route is handled as a cycle: an open path ``start ... end`` is closed by the arc
 ``end -> start``, which no move may remove (so the path's ends never change); a closed tour is

@@ -43,7 +43,8 @@ _METAHEURISTIC = routing_enums_pb2.LocalSearchMetaheuristic
 
 LNS_MIN_NODES = 100
 """From this many nodes on (symmetric costs), the route is improved region by region
-(:mod:`mdpp_opt.ordering.search.routing_lns`) instead of by guided local search on the whole route."""
+(:mod:`mdpp_opt.ordering.search.routing_lns`) instead of by guided local search on the whole
+route."""
 
 WHOLE_ROUTE_MAX_NODES = 600
 """Below this many nodes the region search starts from a guided local search on the whole route
@@ -66,7 +67,8 @@ POLISH_SMALL_MAX_NODES = 200
 
 BOUND_SHARE = 0.25
 """Most of a caller's time limit the lower bound may take (so ``--time-limit`` bounds the whole
-ordering phase); without a limit the bound gets :func:`~mdpp_opt.ordering.bounds.lower_bound.bound_time`
+ordering phase); without a limit the bound gets
+:func:`~mdpp_opt.ordering.bounds.lower_bound.bound_time`
 on top of :func:`default_time_limit`."""
 
 # Solutions of guided local search per region when the search must be repeatable.
@@ -106,8 +108,8 @@ def routing(
     stop
         Deadline for the search and the lower bound together (the bound gets at most
         :data:`BOUND_SHARE`; without a deadline the search gets :func:`default_time_limit` and
-        the bound :func:`~mdpp_opt.ordering.bounds.lower_bound.bound_time` on top) and stop requests,
-        which end the search within about ``0.1`` s with the best route so far. With a
+        the bound :func:`~mdpp_opt.ordering.bounds.lower_bound.bound_time` on top) and stop
+        requests, which end the search within about ``0.1`` s with the best route so far. With a
         ``solution_limit``, for repeatable results: OR-Tools' local search stops after that
         many solutions, the region search after that many regions (each bounded by a number of
         solutions, not by time), and the polish after a number of kicks; the time limit then
@@ -118,7 +120,8 @@ def routing(
     incumbent
         Receives improving routes during the search.
     bound
-        Compute a Held-Karp lower bound for the result (:mod:`mdpp_opt.ordering.bounds.lower_bound`).
+        Compute a Held-Karp lower bound for the result
+        (:mod:`mdpp_opt.ordering.bounds.lower_bound`).
     polish
         On :attr:`~mdpp_opt.ordering.problem.Problem.polishable` problems, give OR-Tools the first
         part of the search time and the polish portfolio the rest (:data:`POLISH_SHARE`,
@@ -314,7 +317,8 @@ def _improve_by_regions(
 
     With a ``solution_limit`` the search takes that many region steps, each bounded by a fixed
     number of OR-Tools solutions rather than by time, so it repeats exactly for a given seed.
-    A closed tour is searched as the open path of :func:`~mdpp_opt.ordering.search.closed_tour.opened`.
+    A closed tour is searched as the open path of
+    :func:`~mdpp_opt.ordering.search.closed_tour.opened`.
     """
     closed = problem.closed
     searched = opened(problem) if closed else problem
