@@ -106,14 +106,13 @@ def peer_costs(grid, points: np.ndarray, radius: float) -> tuple[np.ndarray, np.
     """The peer's cost array (padded by one cell, as mdpp's) and the terminals' cells in it."""
     from mdpp_opt.geometry.grid import (
         _inflate,
-        _lattice_points,
         _raw_blocked,
         _separate_corner_contacts,
         _terminal_cells,
     )
 
     blocked = _inflate(_raw_blocked(grid.state, False), radius / grid.resolution)
-    lattice = _lattice_points(grid, points)
+    lattice = grid.padded_lattice(points)
     _separate_corner_contacts(blocked, _terminal_cells(lattice, blocked.shape))
     cells = np.floor(lattice).astype(np.int64)
     return np.where(blocked, np.inf, 1.0), cells
@@ -328,7 +327,7 @@ def leg_quality(instance, F: np.ndarray, D: np.ndarray) -> dict:
     terminals = np.asarray(instance.terminals, dtype=float)
     k = len(terminals) - (1 if instance.closed else 0)  # distinct terminals (F's first k)
     points = terminals[:k]
-    lattice = grid_module._lattice_points(grid, points)
+    lattice = grid.padded_lattice(points)
     cells = np.floor(lattice).astype(np.int64) - 1  # unpadded
     cx, cy = grid.to_map(cells[:, 0] + 0.5, cells[:, 1] + 0.5)
     centres = [(float(x), float(y)) for x, y in zip(cx, cy, strict=True)]

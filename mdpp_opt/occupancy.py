@@ -27,6 +27,9 @@ OCCUPIED = 1
 UNKNOWN = 2
 """Cell state: neither (between the thresholds, or unseen)."""
 
+_SNAP = 1e-9
+"""Lattice coordinates this close to a whole number are on the cell edge."""
+
 MODES = ("trinary", "scale", "raw")
 """The map_server modes a YAML's ``mode`` may name."""
 
@@ -100,6 +103,33 @@ class OccupancyGrid:
         u = (c * dx + s * dy) / self.resolution
         v = (-s * dx + c * dy) / self.resolution
         return rows - v, u
+
+    # The padded lattice is the image with one blocked cell of margin on every side (the
+    # extraction in mdpp_opt.geometry.grid works there): padded (i, j) is image (i - 1, j - 1).
+    # Its planar form, in which rings are traced, is (x, y) = (j, -i). Every conversion between
+    # these frames and the map frame is here, in one place.
+
+    def padded_lattice(self, points: np.ndarray) -> np.ndarray:
+        """``(k, 2)`` padded lattice coordinates ``(i, j)`` of map-frame ``points`` (``(k, 2)``),
+        snapped to whole numbers when within rounding of a cell edge."""
+        import numpy as np
+
+        i, j = self.to_lattice(points[:, 0], points[:, 1])
+        padded = np.column_stack([i, j]) + 1.0
+        whole = np.round(padded)
+        near = np.abs(padded - whole) < _SNAP * np.maximum(1.0, np.abs(padded))
+        return np.where(near, whole, padded)
+
+    def padded_to_map(self, i: np.ndarray, j: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Map-frame coordinates of padded lattice points ``(i, j)``."""
+        return self.to_map(i - 1.0, j - 1.0)
+
+    def planar_to_map(self, coords: np.ndarray) -> np.ndarray:
+        """``(n, 2)`` map-frame points of planar padded lattice ``coords`` ``(x, y) = (j, -i)``."""
+        import numpy as np
+
+        x, y = self.padded_to_map(-coords[:, 1], coords[:, 0])
+        return np.column_stack([x, y])
 
     def corners(self) -> np.ndarray:
         """``(4, 2)`` map-frame corners of the whole image: lower-left, lower-right,

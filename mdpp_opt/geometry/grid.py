@@ -43,13 +43,11 @@ import shapely
 from shapely.geometry.base import BaseGeometry
 
 from mdpp_opt.errors import InstanceError, UnreachableError
+from mdpp_opt.geometry.inflation import _inflate as inflate_polygon
 from mdpp_opt.occupancy import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
 
 SIMPLIFY_DEPTH = 1.0
 """Cells of free space a simplifying chord may cut off, at most (the error bound)."""
-
-_SNAP = 1e-9
-"""Lattice coordinates this close to a whole number are on the cell edge."""
 
 
 @dataclass(frozen=True)
@@ -138,7 +136,7 @@ def grid_free_space(
     raw_blocked = _raw_blocked(state, unknown_free)
     radius_cells = robot_radius / grid.resolution
     blocked = _inflate(raw_blocked, radius_cells)
-    points = None if terminals is None else _lattice_points(grid, terminals)
+    points = None if terminals is None else grid.padded_lattice(terminals)
     patched: list[int] = []
     if points is not None:
         names = labels or tuple(f"terminal {i}" for i in range(len(points)))
@@ -288,16 +286,6 @@ def _separate_corner_contacts(blocked: np.ndarray, terminal_cells: np.ndarray | 
 # --- terminals ----------------------------------------------------------------------------
 
 
-def _lattice_points(grid: OccupancyGrid, terminals: np.ndarray) -> np.ndarray:
-    """``(k, 2)`` padded lattice coordinates ``(i, j)`` of map-frame points, snapped to
-    whole numbers when within rounding of a cell edge."""
-    i, j = grid.to_lattice(terminals[:, 0], terminals[:, 1])
-    points = np.column_stack([i, j]) + 1.0
-    whole = np.round(points)
-    near = np.abs(points - whole) < _SNAP * np.maximum(1.0, np.abs(points))
-    return np.where(near, whole, points)
-
-
 def _candidate_cells(point: np.ndarray, shape: tuple[int, int]) -> list[tuple[int, int]]:
     """The cells whose closed square holds ``point`` (one, two on an edge, four at a corner)."""
     options = []
@@ -371,11 +359,9 @@ def _terminal_patch(
     """The exact free space for the robot around a terminal, in planar lattice coordinates.
 
     A window of cells around the point minus the blocked squares in it inflated by the radius
-    (circumscribed corner fans: :func:`mdpp_opt.geometry.freespace._inflate`, so every point
+    (circumscribed corner fans: :func:`mdpp_opt.geometry.inflation._inflate`, so every point
     of the patch keeps the radius), the piece that holds the point; ``None`` if none does.
     """
-    from mdpp_opt.geometry.freespace import _inflate as inflate_polygon
-
     reach = math.ceil(radius_cells) + 2
     r0, c0 = math.floor(point[0]), math.floor(point[1])
     ii, jj = _cells_in(raw_blocked, r0 - reach, r0 + reach + 1, c0 - reach, c0 + reach + 1)
@@ -436,12 +422,7 @@ def _squares(ii: np.ndarray, jj: np.ndarray) -> np.ndarray:
 
 def _to_map_frame(grid: OccupancyGrid, geometry: BaseGeometry) -> BaseGeometry:
     """Planar padded lattice coordinates ``(j, -i)`` to the map frame."""
-
-    def move(coords: np.ndarray) -> np.ndarray:
-        x, y = grid.to_map(-coords[:, 1] - 1.0, coords[:, 0] - 1.0)
-        return np.column_stack([x, y])
-
-    return shapely.transform(geometry, move)
+    return shapely.transform(geometry, grid.planar_to_map)
 
 
 def _nearest_blocked(
@@ -477,7 +458,7 @@ def _where(
 ) -> str:
     if xy is None:
         assert lattice is not None
-        x, y = grid.to_map(np.asarray(lattice[0] - 1.0), np.asarray(lattice[1] - 1.0))
+        x, y = grid.padded_to_map(np.asarray(lattice[0]), np.asarray(lattice[1]))
         xy = np.array([float(x), float(y)])
     return f"{name} at ({float(xy[0]):g}, {float(xy[1]):g})"
 
@@ -629,9 +610,7 @@ def _polygons(
     """
     by_label: dict[int, tuple[list[np.ndarray], list[np.ndarray]]] = {}
     for ring, label, outer in zip(rings, labels, shell, strict=True):
-        # Planar (x, y) = (j, -i), padded: lattice (i, j) of the image is (-y - 1, x - 1).
-        x, y = grid.to_map(-ring[:, 1] - 1.0, ring[:, 0] - 1.0)
-        coords = np.column_stack([x, y])
+        coords = grid.planar_to_map(ring)
         shells, holes = by_label.setdefault(label, ([], []))
         (shells if outer else holes).append(coords)
     polygons = []

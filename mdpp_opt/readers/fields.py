@@ -12,15 +12,10 @@ from shapely.validation import explain_validity
 
 from mdpp_opt.errors import InstanceError
 from mdpp_opt.instance import MAX_ROBOTS, OBJECTIVES, Point, Ring, Robot
+from mdpp_opt.readers.base import MAX_MAGNITUDE
 
 if TYPE_CHECKING:
     from mdpp_opt.occupancy import OccupancyGrid
-
-MAX_MAGNITUDE = 1e12
-"""Largest coordinate (or radius) accepted. Squared distances of larger values lose all
-precision the geometric tolerances rely on (and overflow near 1e154), so they are refused
-rather than planned wrongly; 1e12 still holds any map in metres, even in geographic
-projections."""
 
 
 def parse_number(value: Any, element: str) -> float:

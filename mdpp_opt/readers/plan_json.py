@@ -32,7 +32,7 @@ def load_plan(path: str | os.PathLike[str], instance: Instance) -> Plan | FleetP
         instance (name, task count, start or end differ).
     """
     # The instance reader's file handling: regular files only, bounded, UTF-8.
-    from mdpp_opt.readers import _read_text
+    from mdpp_opt.readers.base import _read_text
 
     file = Path(path)
     try:

@@ -70,8 +70,13 @@ from PIL import Image
 
 from mdpp_opt.errors import InstanceError
 from mdpp_opt.occupancy import FREE, MODES, OCCUPIED, UNKNOWN, OccupancyGrid
-from mdpp_opt.readers import MAX_FILE_BYTES, _display, _read_bytes, _read_text
-from mdpp_opt.readers.fields import MAX_MAGNITUDE
+from mdpp_opt.readers.base import (
+    MAX_FILE_BYTES,
+    MAX_MAGNITUDE,
+    _display,
+    _read_bytes,
+    _read_text,
+)
 
 MAX_MAP_CELLS = 40_000_000
 """Largest image accepted, in cells (about 6300 x 6300: 316 m square at 5 cm)."""
