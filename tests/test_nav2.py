@@ -290,9 +290,9 @@ def test_write_all_refusing_a_file_twice_is_one_clean_line(
     tmp_path: Path, capsys, monkeypatch
 ) -> None:
     # Should a duplicate get past the early check, the writer's own refusal is clean too.
-    from mdpp_opt import cli
+    from mdpp_opt.cli import solve as solve_command
 
-    monkeypatch.setattr(cli, "_check_solve_outputs", lambda args: None)
+    monkeypatch.setattr(solve_command, "_check_solve_outputs", lambda args: None)
     target = str(tmp_path / "route.yaml")
     assert main(["solve", PAPER, "-o", target, "-o", target]) == 2
     assert "same file" in one_error_line(capsys)
@@ -301,6 +301,7 @@ def test_write_all_refusing_a_file_twice_is_one_clean_line(
 
 def test_a_map_yaml_output_over_the_map_is_refused(tmp_path: Path) -> None:
     from mdpp_opt import cli
+    from mdpp_opt.cli import solve as solve_command
     from mdpp_opt.occupancy import OccupancyGrid
 
     cells = np.zeros((2, 2), dtype=np.uint8)
@@ -309,8 +310,8 @@ def test_a_map_yaml_output_over_the_map_is_refused(tmp_path: Path) -> None:
     source = str(tmp_path / "site.json")
     instance = Instance("site", (0.5, 0.5), (1.5, 1.5), (), grid=grid, source=source)
     with pytest.raises(cli.UsageError, match=r"map file 'site\.yaml'"):
-        cli._refuse_map_files([str(tmp_path / "maps" / "site.yaml")], instance)
-    cli._refuse_map_files([str(tmp_path / "route.yaml")], instance)
+        solve_command._refuse_map_files([str(tmp_path / "maps" / "site.yaml")], instance)
+    solve_command._refuse_map_files([str(tmp_path / "route.yaml")], instance)
 
 
 def test_ctrl_c_during_the_search_still_writes_every_output(

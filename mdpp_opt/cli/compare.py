@@ -1,0 +1,95 @@
+"""``mdpp compare``: every applicable ordering solver side by side."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
+from mdpp_opt.cli.common import (
+    EXIT_OK,
+    announce,
+    fleet_arguments,
+    instance_argument,
+    load,
+    seed_argument,
+    time_limit_argument,
+    verbosity_arguments,
+)
+
+if TYPE_CHECKING:
+    from mdpp_opt.instance import Instance
+
+EXIT_DISAGREE = 1
+
+
+def add_command(commands: argparse._SubParsersAction) -> None:
+    """``mdpp compare``'s sub-parser."""
+    compare = commands.add_parser(
+        "compare",
+        help="run every applicable ordering solver side by side",
+        description=(
+            "Every applicable ordering solver on the instance: length, status, lower bound, gap "
+            "and time. Exit code 1 if the results contradict each other (two proven optima "
+            "differ, or a route is shorter than a proven bound)."
+        ),
+        epilog="example: mdpp compare instances/paper.json --time-limit 5",
+    )
+    instance_argument(compare)
+    time_limit_argument(compare)
+    seed_argument(compare, "seed for randomised searches")
+    fleet_arguments(compare)
+    verbosity_arguments(compare)
+    compare.set_defaults(run=run_compare)
+
+
+def run_compare(args: argparse.Namespace) -> int:
+    from mdpp_opt.compare import compare, disagreements
+    from mdpp_opt.geometry.distances import distance_matrix
+    from mdpp_opt.ordering.metric import metric_cost
+    from mdpp_opt.ordering.problem import Problem
+    from mdpp_opt.solve import check_dense_size
+
+    instance = load(args)
+    check_dense_size(instance, "mdpp compare (every solver)")
+    announce("building visibility graph and distances...")
+    matrix = distance_matrix(instance)
+    cost = metric_cost(matrix.distances, instance.metric)
+    announce("running every ordering solver...")
+    if instance.fleet:
+        from mdpp_opt.fleet_plan import fleet_problem
+
+        problem = fleet_problem(instance, cost)
+    else:
+        problem = Problem.single(cost, 0, matrix.size - 1)
+    rows = compare(problem, args.time_limit, seed=args.seed, fleet=instance.fleet)
+    problems = disagreements(rows)
+    if not args.quiet or problems:
+        print(_compare_table(instance, rows))
+    for fault in problems:
+        print(f"error: {fault}", file=sys.stderr)
+    return EXIT_DISAGREE if problems else EXIT_OK
+
+
+def _compare_table(instance: Instance, rows: Sequence[object]) -> str:
+    """``compare``'s table: one row per solver (a fleet's with its makespan and total)."""
+    from mdpp_opt.compare import SKIPPED
+
+    fleet = instance.fleet
+    head = f"{instance.name}: {len(instance.tasks)} tasks"
+    if fleet:
+        head += f", {len(instance.robots)} robots, objective {instance.objective}"
+    figures = f"{'makespan':>14} {'total':>14}" if fleet else f"{'length':>14}"
+    lines = [head, f"{'solver':10} {'status':9} {figures} {'lower bound':>14} {'gap':>8} {'s':>7}"]
+    for row in rows:
+        if row.status == SKIPPED:
+            lines.append(f"{row.solver:10} {row.status:9} {row.note}")
+            continue
+        bound = "" if row.lower_bound is None else f"{row.lower_bound:14.6g}"
+        gap = "" if row.gap is None else f"{100 * row.gap:7.3f}%"
+        values = f"{row.makespan:14.6g} {row.length:14.6g}" if fleet else f"{row.length:14.6g}"
+        lines.append(
+            f"{row.solver:10} {row.status:9} {values} {bound:>14} {gap:>8} {row.seconds:7.2f}"
+        )
+    return "\n".join(lines)

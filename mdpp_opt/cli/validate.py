@@ -1,0 +1,58 @@
+"""``mdpp validate``: check an instance without solving it (the messages of ``solve``)."""
+
+from __future__ import annotations
+
+import argparse
+
+from mdpp_opt.cli.common import (
+    EXIT_OK,
+    announce,
+    fleet_arguments,
+    instance_argument,
+    load,
+    verbosity_arguments,
+    where_planned,
+)
+
+
+def add_command(commands: argparse._SubParsersAction) -> None:
+    """``mdpp validate``'s sub-parser."""
+    validate = commands.add_parser(
+        "validate",
+        help="check an instance",
+        description="Check an instance without solving it (same messages as solve).",
+        epilog="example: mdpp validate instances/paper.json",
+    )
+    instance_argument(validate)
+    fleet_arguments(validate)
+    verbosity_arguments(validate)
+    validate.set_defaults(run=run_validate)
+
+
+def run_validate(args: argparse.Namespace) -> int:
+    from mdpp_opt.geometry.distances import distance_matrix
+    from mdpp_opt.solve import check_size, uses_sparse_distances
+
+    instance = load(args)
+    check_size(instance, "auto")
+    announce("building visibility graph and distances...")
+    if uses_sparse_distances(instance):
+        from mdpp_opt.geometry.sparse_distances import sparse_distances
+
+        matrix = sparse_distances(instance)  # every task reachable, without a dense F
+    else:
+        matrix = distance_matrix(instance)
+    robots = ""
+    if instance.fleet:
+        from mdpp_opt.fleet_plan import fleet_problem
+        from mdpp_opt.ordering.metric import metric_cost
+
+        # The limits too: a task no robot reaches within its max_length is refused here.
+        fleet_problem(instance, metric_cost(matrix.distances, instance.metric))
+        robots = f"{len(instance.robots)} robot{'s' if len(instance.robots) != 1 else ''}, "
+    if not args.quiet:
+        print(
+            f"ok: {instance.name}: {len(instance.tasks)} tasks, {robots}"
+            f"{where_planned(instance)}, every task reachable ({matrix.edges} visibility edges)"
+        )
+    return EXIT_OK
