@@ -163,7 +163,7 @@ def _at(G, field):
 @njit(cache=True)
 def _meets(px, py, qx, qy, ax, ay, bx, by):
     """Whether closed segments ``p q`` and ``a b`` share a point (orientation test, the same
-    arithmetic as :func:`mdpp_opt.geometry.visibility._segments_meet`)."""
+    arithmetic as :func:`mdpp_opt.geometry.walls._segments_meet`)."""
     ux, uy = qx - px, qy - py
     o1 = ux * (ay - py) - uy * (ax - px)
     o2 = ux * (by - py) - uy * (bx - px)
@@ -212,7 +212,7 @@ def _piece_blocked(G, px, py, qx, qy):
 @njit(cache=True)
 def blocked(G, ax, ay, bx, by):
     """Whether the segment ``a b`` meets a wall: the exact test of
-    :meth:`mdpp_opt.geometry.visibility.Walls.crossed`, one segment at a time.
+    :meth:`mdpp_opt.geometry.walls.Walls.crossed`, one segment at a time.
 
     The segment is cut into pieces no longer than a cell (as there), tested from both ends
     inwards: a blocked segment usually meets its wall near one end.
