@@ -1,0 +1,1 @@
+"""The one pipeline every command and library entry plans through."""
