@@ -1,35 +1,43 @@
-"""The pipeline: instance -> free space -> F -> order -> plan."""
+"""The library's planning entry, :func:`solve`: the whole pipeline (:mod:`mdpp_opt.pipeline`).
+
+The size rules it applies live in :mod:`mdpp_opt.pipeline.limits`; their names are kept here
+too, where they were first defined.
+"""
 
 from __future__ import annotations
 
-import logging
-import time
+from typing import TYPE_CHECKING
 
-from mdpp_opt.errors import SearchInterrupted, SolverError
-from mdpp_opt.fleet_plan import fleet_plan, fleet_problem
-from mdpp_opt.geometry.distances import distance_matrix
 from mdpp_opt.instance import Instance
-from mdpp_opt.ordering.metric import metric_cost
-from mdpp_opt.ordering.problem import Problem
-from mdpp_opt.ordering.registry import Solver, fleet_searches, polishes, prepared_solver
-from mdpp_opt.ordering.result import Incumbent
-from mdpp_opt.ordering.stop import Stop, check_time_limit
-from mdpp_opt.pipeline.limits import DENSE_MAX_TASKS as DENSE_MAX_TASKS
-from mdpp_opt.pipeline.limits import MAX_TASKS as MAX_TASKS
-from mdpp_opt.pipeline.limits import MEMORY_SHARE as MEMORY_SHARE
-from mdpp_opt.pipeline.limits import SPARSE_SOLVERS as SPARSE_SOLVERS
-from mdpp_opt.pipeline.limits import _physical_memory as _physical_memory
-from mdpp_opt.pipeline.limits import check_dense_size as check_dense_size
 from mdpp_opt.pipeline.limits import (
+    DENSE_MAX_TASKS,
+    MAX_TASKS,
+    MEMORY_SHARE,
+    SPARSE_SOLVERS,
+    check_dense_size,
     check_size,
+    sparse_memory,
     uses_sparse_distances,
 )
-from mdpp_opt.pipeline.limits import sparse_memory as sparse_memory
-from mdpp_opt.plan import FleetPlan, Plan, build_plan
-from mdpp_opt.progress import stage
-from mdpp_opt.seed import check_seed
+from mdpp_opt.pipeline.stages import run
 
-logger = logging.getLogger(__name__)
+if TYPE_CHECKING:
+    from mdpp_opt.ordering.result import Incumbent
+    from mdpp_opt.ordering.stop import Stop
+    from mdpp_opt.pipeline.cache import GeometryCache
+    from mdpp_opt.plan import FleetPlan, Plan
+
+__all__ = [
+    "DENSE_MAX_TASKS",
+    "MAX_TASKS",
+    "MEMORY_SHARE",
+    "SPARSE_SOLVERS",
+    "check_dense_size",
+    "check_size",
+    "solve",
+    "sparse_memory",
+    "uses_sparse_distances",
+]
 
 
 def solve(
@@ -39,6 +47,7 @@ def solve(
     seed: int = 0,
     incumbent: Incumbent | None = None,
     stop: Stop | None = None,
+    cache: GeometryCache | None = None,
 ) -> Plan | FleetPlan:
     """Plan the shortest route from start through every task to end (for a fleet: every
     robot's route, together through every task, minimising the instance's objective).
@@ -61,6 +70,11 @@ def solve(
         with a :class:`~mdpp_opt.ordering.stop.StopRequest` ``r`` that a Ctrl-C handler sets;
         the solver then returns its best order so far with status ``"feasible"``. A request
         set before the search begins raises :class:`~mdpp_opt.errors.SearchInterrupted`.
+    cache
+        A geometry cache (:class:`~mdpp_opt.pipeline.cache.MemoryCache`, or any
+        :class:`~mdpp_opt.pipeline.cache.GeometryCache`): a process planning many instances
+        on one map reuses its free space and corner visibility graph. ``None``: nothing is
+        kept beyond the instance object's own free space.
 
     Raises
     ------
@@ -69,145 +83,4 @@ def solve(
     SolverError
         For an unknown solver, a bad time limit or seed, or a size the solver refuses.
     """
-    seed = check_seed(seed)  # before any work: a bad seed would fail deep inside a search
-    time_limit = check_time_limit(time_limit)  # before any work, as the seed
-    sparse = uses_sparse_distances(instance)
-    check_size(instance, solver)
-    # Before the geometry: imports are nobody's time limit, and the polish's compile (or its
-    # load from numba's cache) overlaps building F.
-    size = len(instance.terminals)
-    if sparse:
-        order_solver = _prepared_sparse_solver(solver)
-    elif instance.fleet:
-        order_solver = prepared_solver(solver, size, fleet=True)
-    else:
-        order_solver = prepared_solver(solver, size)
-    stop = stop or Stop()
-    started = time.perf_counter()
-    timings: dict[str, float] = {}
-    stage(
-        logger,
-        "building visibility graph and distances (%d obstacles, %d tasks)...",
-        len(instance.obstacles),
-        len(instance.tasks),
-    )
-    if sparse:
-        from mdpp_opt.geometry.sparse_distances import sparse_distances
-        from mdpp_opt.ordering.sparse.sparse_problem import SparseProblem
-
-        matrix = sparse_distances(instance, timings=timings)
-        cost = matrix.cost  # rounded per the instance's metric as it is computed
-        problem = SparseProblem(matrix, 0, matrix.size - 1)
-    else:
-        matrix = distance_matrix(instance, timings=timings)
-        cost = metric_cost(matrix.distances, instance.metric)
-        problem = (
-            fleet_problem(instance, cost)
-            if instance.fleet
-            else Problem.single(cost, 0, matrix.size - 1)
-        )
-    distances_done = time.perf_counter()
-    if stop.requested:
-        # Stopped before any order exists: there is no plan to return.
-        raise SearchInterrupted("stopped before the search began; nothing written")
-    if sparse or (not instance.fleet and polishes(solver, size)):
-        _wait_for_polish(sparse)
-        distances_done = time.perf_counter()  # the ordering's time starts after the wait
-    elif instance.fleet and fleet_searches(solver, size):
-        _wait_for_fleet_search()
-        distances_done = time.perf_counter()
-    if incumbent is not None:
-        incumbent.start_search()
-    stage(
-        logger,
-        "ordering %s tasks with %s (%s)...",
-        f"{len(instance.tasks):,}",
-        solver,
-        _time_note(solver, problem, sparse, time_limit),
-    )
-    result = order_solver(problem, Stop.within(time_limit) | stop, seed=seed, incumbent=incumbent)
-    ordering_done = time.perf_counter()
-    timings["ordering"] = ordering_done - distances_done
-    if instance.fleet:
-        plan = fleet_plan(instance, solver, result, problem, matrix, timings)
-    else:
-        _check_sequence(result.sequence, matrix.size, solver)
-        plan = build_plan(instance.name, solver, result, matrix, cost, timings)
-    timings["total"] = time.perf_counter() - started
-    return _with_timings(plan, timings)
-
-
-def _prepared_sparse_solver(solver: str) -> Solver:
-    """The sparse routing solver (what ``auto`` and ``routing`` both run there), with its
-    compiled parts warming up in the background."""
-    from mdpp_opt.ordering.search import polish_kernel
-    from mdpp_opt.ordering.sparse.sparse_routing import sparse_routing
-
-    polish_kernel.warm_up(sparse=True)
-    return sparse_routing
-
-
-def _time_note(solver: str, problem: Problem, sparse: bool, time_limit: float | None) -> str:
-    """``time limit 60 s``, or how long the search takes by default, when that is known."""
-    if time_limit is not None:
-        return f"time limit {time_limit:g} s"
-    from mdpp_opt.ordering.registry import expected_seconds
-
-    seconds = expected_seconds(solver, problem.size, sparse=sparse, fleet=problem.route_count > 1)
-    if seconds is None:
-        return "default time limit" if problem.route_count > 1 else "exact, no time limit"
-    return f"about {seconds:.0f} s; --time-limit changes it"
-
-
-def _wait_for_polish(sparse: bool = False) -> None:
-    """Wait, outside the search's clock, until the polish kernel is compiled or loaded.
-
-    On the first run after installation numba compiles it (about 15 s, once); with the wait
-    here the time limit is the search's own and the first plan is as good as every later
-    one. (Inside the search it would be waited for only until the deadline, and a short limit
-    would go without the polish.)
-    """
-    from mdpp_opt.ordering.search import polish_kernel
-
-    if not polish_kernel.ready(0, sparse=sparse):
-        stage(
-            logger,
-            "preparing the route polish (numba compiles it once after installation)...",
-        )
-        polish_kernel.ready(sparse=sparse)
-
-
-def _wait_for_fleet_search() -> None:
-    """As :func:`_wait_for_polish`, for the fleet search's compiled moves and the polish."""
-    from mdpp_opt.ordering.fleet import moves
-    from mdpp_opt.ordering.search import polish_kernel
-
-    if not (moves.ready(0) and polish_kernel.ready(0)):
-        stage(
-            logger,
-            "preparing the fleet search (numba compiles it once after installation)...",
-        )
-        moves.ready()
-        polish_kernel.ready()
-
-
-def _check_sequence(sequence: tuple[int, ...], k: int, solver: str) -> None:
-    """Refuse to build a plan from an order that is not start, every task once, end.
-
-    Every solver promises this; checking it here (``O(k)``) means an interrupted or faulty
-    search can never produce a plan file that silently skips or repeats a task.
-    """
-    inner = sorted(sequence[1:-1])
-    if (
-        len(sequence) < 2
-        or sequence[0] != 0
-        or sequence[-1] != k - 1
-        or inner != list(range(1, k - 1))
-    ):
-        raise SolverError(f"solver {solver!r} returned an invalid order of the {k - 2} tasks")
-
-
-def _with_timings(plan: Plan | FleetPlan, timings: dict[str, float]) -> Plan | FleetPlan:
-    from dataclasses import replace
-
-    return replace(plan, timings=timings)
+    return run(instance, solver, time_limit, seed, incumbent, stop, cache)

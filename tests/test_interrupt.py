@@ -147,9 +147,9 @@ def test_second_ctrl_c_aborts_without_a_plan(
         time.sleep(5)
         return real(problem, stop, **options)
 
-    # The module, not the function the package exports under the same name.
-    solve_module = importlib.import_module("mdpp_opt.solve")
-    monkeypatch.setattr(solve_module, "prepared_solver", lambda name, size: pressed_twice)
+    # Where solve() prepares its solver (the pipeline's stages).
+    stages = importlib.import_module("mdpp_opt.pipeline.stages")
+    monkeypatch.setattr(stages, "prepared_solver", lambda name, size: pressed_twice)
     (workdir / "big.json").write_text(json.dumps(grid_instance(60, 3)))
     code = cli.main(["solve", str(workdir / "big.json"), "-o", str(workdir / "plan.json")])
     assert code == 130

@@ -122,6 +122,7 @@ def test_solve_waits_for_the_compile_before_the_search_clock_starts(
     import importlib
 
     solve_module = importlib.import_module("mdpp_opt.solve")  # not the package's function
+    stages = importlib.import_module("mdpp_opt.pipeline.stages")  # where solve() prepares
     from mdpp_opt.readers.json_instance import instance_from_mapping
 
     events: list[str] = []
@@ -133,7 +134,7 @@ def test_solve_waits_for_the_compile_before_the_search_clock_starts(
             compiled[0] = True
         return compiled[0]
 
-    real = solve_module.prepared_solver
+    real = stages.prepared_solver
 
     def prepared(name: str, size: int) -> object:
         solver = real(name, size)
@@ -146,7 +147,7 @@ def test_solve_waits_for_the_compile_before_the_search_clock_starts(
 
     monkeypatch.setattr(kernel, "warm_up", lambda sparse=False: events.append("warm_up"))
     monkeypatch.setattr(kernel, "ready", ready)
-    monkeypatch.setattr(solve_module, "prepared_solver", prepared)
+    monkeypatch.setattr(stages, "prepared_solver", prepared)
     rng = np.random.default_rng(5)
     tasks = rng.uniform(1, 99, (60, 2)).round(3).tolist()
     instance = instance_from_mapping({"start": [0, 0], "end": [100, 100], "tasks": tasks})

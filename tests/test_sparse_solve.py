@@ -24,12 +24,12 @@ from mdpp_opt.ordering.result import Incumbent
 from mdpp_opt.ordering.stop import Stop, StopRequest
 from mdpp_opt.solve import solve
 
-solve_module = importlib.import_module("mdpp_opt.solve")  # the package exports solve()
+limits = importlib.import_module("mdpp_opt.pipeline.limits")  # the size rules solve() applies
 
 
 @pytest.fixture
 def low_threshold(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(solve_module, "DENSE_MAX_TASKS", 100)
+    monkeypatch.setattr(limits, "DENSE_MAX_TASKS", 100)
 
 
 def polyline_length(points: object) -> float:
@@ -53,7 +53,7 @@ def test_a_long_list_is_planned_over_the_sparse_f_as_well_as_over_the_dense_one(
     assert polyline_length(plan.path) == pytest.approx(plan.length, rel=1e-9)
     # The dense pipeline on the same instance: the sparse route is as good, and the sparse
     # bound stays below the dense route (which is no shorter than the optimum).
-    monkeypatch.setattr(solve_module, "DENSE_MAX_TASKS", 5_000)
+    monkeypatch.setattr(limits, "DENSE_MAX_TASKS", 5_000)
     dense = solve(instance, time_limit=3.0)
     assert dense.solver == "auto/routing" and dense.lower_bound is not None
     assert plan.length <= 1.02 * dense.length
@@ -140,7 +140,8 @@ def _refused(
     def no_geometry(*args: object, **kwargs: object) -> None:
         raise AssertionError("distances were started for a refused instance")
 
-    monkeypatch.setattr(solve_module, "distance_matrix", no_geometry)
+    dense = importlib.import_module("mdpp_opt.geometry.distances")
+    monkeypatch.setattr(dense, "distance_matrix", no_geometry)
     sparse = importlib.import_module("mdpp_opt.geometry.sparse_distances")
     monkeypatch.setattr(sparse, "sparse_distances", no_geometry)
     (tmp_path / "long.json").write_text(json.dumps(data))
@@ -178,17 +179,17 @@ def test_an_exact_solver_above_the_dense_size_is_refused(
 def test_a_list_the_memory_cannot_hold_is_refused_with_the_figure(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    monkeypatch.setattr(solve_module, "_physical_memory", lambda: 2**30)  # a 1 GiB machine
+    monkeypatch.setattr(limits, "_physical_memory", lambda: 2**30)  # a 1 GiB machine
     data = {"start": [0, 0], "tasks": _tasks(200_000)}
     error = _refused(tmp_path, capsys, monkeypatch, data)
-    need = solve_module.sparse_memory(200_002) / 2**30
+    need = limits.sparse_memory(200_002) / 2**30
     assert f"200,000 tasks would need about {need:.1f} GiB of memory" in error
     assert "this machine's 1.0 GiB" in error
 
 
 def test_check_size_lets_what_fits_through() -> None:
     instance = generate_instance(2, 20, seed=1)
-    solve_module.check_size(instance, "held-karp")  # dense: any solver
+    limits.check_size(instance, "held-karp")  # dense: any solver
     with pytest.raises(SolverError, match="unknown solver"):
         solve(instance, solver="no-such-solver")
 

@@ -136,13 +136,10 @@ def same_file(a: str, b: str) -> bool:
 
 def load(args: argparse.Namespace) -> Instance:
     """The instance file, made a fleet by ``--robots N`` / ``--objective`` when given."""
-    from mdpp_opt.readers import load_instance
+    from mdpp_opt.pipeline import read_instance
 
-    instance = load_instance(args.instance)
     robots, objective = getattr(args, "robots", None), getattr(args, "objective", None)
-    if robots is None and objective is None:
-        return instance
-    return instance.as_fleet(robots, objective)
+    return read_instance(args.instance, robots=robots, objective=objective)
 
 
 def fleet_arguments(parser: argparse.ArgumentParser) -> None:

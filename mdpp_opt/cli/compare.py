@@ -46,23 +46,14 @@ def add_command(commands: argparse._SubParsersAction) -> None:
 
 def run_compare(args: argparse.Namespace) -> int:
     from mdpp_opt.compare import compare, disagreements
-    from mdpp_opt.geometry.distances import distance_matrix
-    from mdpp_opt.ordering.metric import metric_cost
-    from mdpp_opt.ordering.problem import Problem
-    from mdpp_opt.solve import check_dense_size
+    from mdpp_opt.pipeline import check_dense_size, ordering_problem, terminal_distances
 
     instance = load(args)
     check_dense_size(instance, "mdpp compare (every solver)")
     announce("building visibility graph and distances...")
-    matrix = distance_matrix(instance)
-    cost = metric_cost(matrix.distances, instance.metric)
+    distances = terminal_distances(instance, sparse=False)
     announce("running every ordering solver...")
-    if instance.fleet:
-        from mdpp_opt.fleet_plan import fleet_problem
-
-        problem = fleet_problem(instance, cost)
-    else:
-        problem = Problem.single(cost, 0, matrix.size - 1)
+    problem = ordering_problem(instance, distances).problem
     rows = compare(problem, args.time_limit, seed=args.seed, fleet=instance.fleet)
     problems = disagreements(rows)
     if not args.quiet or problems:

@@ -30,25 +30,14 @@ def add_command(commands: argparse._SubParsersAction) -> None:
 
 
 def run_validate(args: argparse.Namespace) -> int:
-    from mdpp_opt.geometry.distances import distance_matrix
-    from mdpp_opt.solve import check_size, uses_sparse_distances
+    from mdpp_opt.pipeline import check
 
     instance = load(args)
-    check_size(instance, "auto")
     announce("building visibility graph and distances...")
-    if uses_sparse_distances(instance):
-        from mdpp_opt.geometry.sparse_distances import sparse_distances
-
-        matrix = sparse_distances(instance)  # every task reachable, without a dense F
-    else:
-        matrix = distance_matrix(instance)
+    # Every task reachable (without a dense F above its size) and a fleet's limits.
+    matrix = check(instance).distances.matrix
     robots = ""
     if instance.fleet:
-        from mdpp_opt.fleet_plan import fleet_problem
-        from mdpp_opt.ordering.metric import metric_cost
-
-        # The limits too: a task no robot reaches within its max_length is refused here.
-        fleet_problem(instance, metric_cost(matrix.distances, instance.metric))
         robots = f"{len(instance.robots)} robot{'s' if len(instance.robots) != 1 else ''}, "
     if not args.quiet:
         print(

@@ -94,6 +94,7 @@ def distance_matrix(
     instance: Instance,
     free: FreeSpace | None = None,
     timings: dict[str, float] | None = None,
+    corner_graph: VisibilityGraph | None = None,
 ) -> DistanceMatrix:
     """Build F for ``instance``: free space, reduced visibility graph, Dijkstra from terminals.
 
@@ -107,6 +108,9 @@ def distance_matrix(
     timings
         If given, receives the seconds spent on ``"graph"`` (free space and visibility graph)
         and ``"distances"`` (Dijkstra).
+    corner_graph
+        The visibility graph among ``free``'s corners alone, if the caller has it (a geometry
+        cache, :mod:`mdpp_opt.pipeline`): only the pairs with a terminal are then tested.
 
     Raises
     ------
@@ -120,7 +124,7 @@ def distance_matrix(
     free_done = time.perf_counter()
     terminals = np.asarray(instance.terminals, dtype=float)
     labels = tuple(instance.terminal_label(i) for i in range(len(terminals)))
-    matrix = terminal_distances(free, terminals, labels, timings)
+    matrix = terminal_distances(free, terminals, labels, timings, corner_graph=corner_graph)
     if timings is not None:
         # The graph stage includes building free space, as the plan's timings report it.
         timings["graph"] += free_done - started
@@ -133,6 +137,8 @@ def terminal_distances(
     terminals: np.ndarray,
     labels: tuple[str, ...] | None = None,
     timings: dict[str, float] | None = None,
+    *,
+    corner_graph: VisibilityGraph | None = None,
 ) -> DistanceMatrix:
     """F over ``terminals`` in ``free``, with ``inf`` where a pair is cut off (no check).
 
@@ -146,6 +152,8 @@ def terminal_distances(
         Row names; ``"terminal i"`` when not given.
     timings
         If given, receives ``"graph"`` and ``"distances"`` seconds.
+    corner_graph
+        As for :func:`distance_matrix`.
     """
     started = time.perf_counter()
     terminals = np.asarray(terminals, dtype=float).reshape(-1, 2)
@@ -161,7 +169,7 @@ def terminal_distances(
         return DistanceMatrix(
             labels, terminals, _pairwise(terminals), terminals.copy(), np.arange(k), None
         )
-    graph = build_visibility_graph(free, terminals)
+    graph = build_visibility_graph(free, terminals, corner_graph=corner_graph)
     graph_done = time.perf_counter()
     adjacency, nodes, sources, targets = _leaf_terminal_graph(graph, terminals)
     dist, pred = dijkstra(adjacency, directed=True, indices=sources, return_predecessors=True)

@@ -123,7 +123,11 @@ class VisibilityGraph:
 
 
 def build_visibility_graph(
-    free: FreeSpace, terminals: np.ndarray, *, between_terminals: bool = True
+    free: FreeSpace,
+    terminals: np.ndarray,
+    *,
+    between_terminals: bool = True,
+    corner_graph: VisibilityGraph | None = None,
 ) -> VisibilityGraph:
     """Test every candidate pair of nodes and keep the free, tangent ones.
 
@@ -138,6 +142,11 @@ def build_visibility_graph(
         pairs and each terminal's corners only (``O(k n)`` pairs instead of ``O(k^2)``): what
         the sparse distances need (:mod:`mdpp_opt.geometry.sparse_distances`), which decide
         a pair of terminals only when it is asked for.
+    corner_graph
+        The graph of ``free`` without terminals (this function with none), e.g. from a
+        geometry cache: its corner pairs are taken as they are and only the pairs with a
+        terminal are tested. The edges are the same as without it (the corner pairs do not
+        depend on the terminals); only their order in the arrays differs.
     """
     corners = free.corners
     n = len(corners)
@@ -171,9 +180,18 @@ def build_visibility_graph(
     rows_end = total if between_terminals else n + len(free.pinches)
     if not between_terminals:
         stats["pairs"] = rows_end * (rows_end - 1) // 2 + rows_end * (total - rows_end)
+    inner = n + len(free.pinches)  # corners and pinch points: the nodes before the terminals
+    if corner_graph is not None:
+        if corner_graph.n_corners != inner or len(corner_graph.nodes) != inner:
+            raise ValueError("corner_graph is not the terminal-free graph of this free space")
+        rows.append(corner_graph.rows)
+        cols.append(corner_graph.cols)
     for first in range(0, rows_end, block_rows):
         last = min(rows_end, first + block_rows)
         i, j = _tangent_pairs(nodes, n, to_prev, to_next, slack, first, last)
+        if corner_graph is not None:
+            with_terminal = j >= inner
+            i, j = i[with_terminal], j[with_terminal]
         stats["tangent"] += len(i)
         keep = ~prefilter.blocked(nodes, i, j)
         i, j = i[keep], j[keep]
