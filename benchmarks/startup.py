@@ -19,8 +19,10 @@ loads, from one more run of it in a probe that calls ``mdpp_opt.cli.main`` and t
 
 A second table is the first run after installation, with an empty numba cache (a fresh
 ``NUMBA_CACHE_DIR`` per run, ``--cold-runs`` runs): ``mdpp solve paper.json`` (3 tasks, which
-should never compile the route polish) and ``mdpp solve tasks-1000.json --time-limit 5`` (whose
-ordering must still end within its limit while the polish compiles).
+should never compile the route polish), ``mdpp solve tasks-1000.json --time-limit 5`` (whose
+ordering must still end within its limit while the polish compiles), a generated 1,500-task
+solve with ``--time-limit 2`` (the case the compile was reported on), and the route polish's
+compile alone (matrix and geodesic costs), wall and CPU seconds.
 """
 
 from __future__ import annotations
@@ -180,6 +182,24 @@ def report(checkouts: list[Checkout], runs: int) -> str:
 COLD_LIMIT = 5.0
 """``--time-limit`` of the cold-cache solve of ``tasks-1000.json``."""
 
+COMPILE_PROBE = """
+import importlib, json, sys, time
+for name in ("mdpp_opt.ordering.search.polish_kernel", "mdpp_opt.ordering.polish_kernel"):
+    try:
+        kernel = importlib.import_module(name)  # where the kernel is in this checkout
+        break
+    except ModuleNotFoundError:
+        continue
+wall, cpu = time.perf_counter(), time.process_time()
+kernel._compile(sys.argv[1] == "sparse")
+print(json.dumps([time.perf_counter() - wall, time.process_time() - cpu]))
+"""
+"""The route polish's compile alone, in a process of its own on an empty numba cache: wall and
+CPU seconds (on a shared machine the CPU seconds are the figure that holds still)."""
+
+ISSUE_TASKS = 1500
+"""Tasks of the cold-cache solve the compile was reported on (``--time-limit 2``)."""
+
 
 def cold_cache(checkouts: list[Checkout], runs: int) -> str:
     """The first solves after installation: wall seconds with an empty numba cache, and for
@@ -204,6 +224,23 @@ def cold_cache(checkouts: list[Checkout], runs: int) -> str:
                 plan = json.loads((Path(cwd) / "plan.json").read_text())
                 rows[where.label].setdefault("ordering", []).append(plan["timings"]["ordering"])
                 rows[where.label].setdefault("length", []).append(plan["length"])
+                for kind in ("dense", "sparse"):
+                    with tempfile.TemporaryDirectory() as empty:
+                        env = {**os.environ, "NUMBA_CACHE_DIR": empty}
+                        done = subprocess.run(
+                            [where.python, "-c", COMPILE_PROBE, kind],
+                            cwd=cwd, env=env, capture_output=True, text=True, check=True,
+                        )  # fmt: skip
+                    wall, cpu = json.loads(done.stdout.strip().splitlines()[-1])
+                    rows[where.label].setdefault(f"{kind} wall", []).append(wall)
+                    rows[where.label].setdefault(f"{kind} cpu", []).append(cpu)
+                generated = str(Path(cwd) / "issue.json")
+                make = [*where.mdpp, "generate", "--obstacles", "20", "--seed", "1", "-q"]
+                timed([*make, "--tasks", str(ISSUE_TASKS), "-o", generated], cwd)
+                with tempfile.TemporaryDirectory() as empty:
+                    env = {**os.environ, "NUMBA_CACHE_DIR": empty}
+                    issue = [*where.mdpp, "solve", generated, "--time-limit", "2", "-q"]
+                    rows[where.label].setdefault("issue", []).append(timed(issue, cwd, env))
     width, column = 46, 24
     lines = [
         f"first runs after installation (empty numba cache), median of {runs}:",
@@ -215,6 +252,11 @@ def cold_cache(checkouts: list[Checkout], runs: int) -> str:
         ("big", f"mdpp solve tasks-1000 --time-limit {COLD_LIMIT:g}: wall", "s"),
         ("ordering", "  its ordering (the time limit's clock)", "s"),
         ("length", "  its length", ""),
+        ("issue", f"mdpp solve {ISSUE_TASKS:,} tasks --time-limit 2: wall", "s"),
+        ("dense wall", "route polish compile (matrix costs): wall", "s"),
+        ("dense cpu", "  its CPU seconds", "s"),
+        ("sparse wall", "route polish compile (geodesic costs): wall", "s"),
+        ("sparse cpu", "  its CPU seconds", "s"),
     ):
         cells = [
             f"{statistics.median(rows[w.label][key]):9.3f} {unit}".rjust(column) for w in checkouts

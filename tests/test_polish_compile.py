@@ -36,7 +36,7 @@ def installed_read_only(tmp_path: Path) -> Path:
     permission bits, but nobody can create files inside a file)."""
     site = tmp_path / "site"
     shutil.copytree(PACKAGE, site / "mdpp_opt", ignore=shutil.ignore_patterns("__pycache__"))
-    for folder in (site / "mdpp_opt", site / "mdpp_opt" / "ordering"):
+    for folder in [site / "mdpp_opt", *(p for p in (site / "mdpp_opt").rglob("*") if p.is_dir())]:
         (folder / "__pycache__").write_text("not a directory")
     return site
 
@@ -153,4 +153,5 @@ def test_solve_waits_for_the_compile_before_the_search_clock_starts(
     instance = instance_from_mapping({"start": [0, 0], "end": [100, 100], "tasks": tasks})
     plan = solve_module.solve(instance, solver="routing", time_limit=1)
     assert sorted(plan.order) == list(range(60))
-    assert events[:4] == ["warm_up", "ready(0)", "ready(None)", "search"]
+    grace = f"ready({kernel.CACHE_LOAD_SECONDS})"  # a load from the cache needs no message
+    assert events[:4] == ["warm_up", grace, "ready(None)", "search"]

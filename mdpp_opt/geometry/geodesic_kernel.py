@@ -155,8 +155,9 @@ def with_cache(buffer: np.ndarray, slots: int) -> np.ndarray:
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _at(G, field):
+    # Inlined: as a call, numba compiled it once per header slot (each a literal argument).
     return int(G[field])
 
 

@@ -457,19 +457,21 @@ def _time_note(solver: str, problem: Any, sparse: bool, time_limit: float | None
 def _wait_for_polish(sparse: bool = False) -> None:
     """Wait, outside the search's clock, until the polish kernel is compiled or loaded.
 
-    On the first run after installation numba compiles it (once); with the wait here the time
-    limit is the search's own and the first plan is as good as every later one. (Inside the
-    search it would be waited for only until the deadline, and a short limit would go without
-    the polish.)
+    On the first run after installation numba compiles it, once (a progress line says so and
+    about how long); with the wait here the time limit is the search's own and the first plan
+    is as good as every later one. (Inside the search it would be waited for only until the
+    deadline, and a short limit would go without the polish.)
     """
     from mdpp_opt.ordering.search import polish_kernel
 
-    if not polish_kernel.ready(0, sparse=sparse):
-        stage(
-            logger,
-            "preparing the route polish (numba compiles it once after installation)...",
-        )
-        polish_kernel.ready(sparse=sparse)
+    if polish_kernel.ready(polish_kernel.CACHE_LOAD_SECONDS, sparse=sparse):
+        return  # loaded from numba's cache (or compiled while the geometry was built)
+    stage(
+        logger,
+        "compiling the route polish once, about %.0f s (numba, first run after installation)...",
+        polish_kernel.seconds_left(sparse),
+    )
+    polish_kernel.ready(sparse=sparse)
 
 
 def _wait_for_fleet_search() -> None:
@@ -477,13 +479,21 @@ def _wait_for_fleet_search() -> None:
     from mdpp_opt.ordering.fleet import moves
     from mdpp_opt.ordering.search import polish_kernel
 
-    if not (moves.ready(0) and polish_kernel.ready(0)):
-        stage(
-            logger,
-            "preparing the fleet search (numba compiles it once after installation)...",
-        )
-        moves.ready()
-        polish_kernel.ready()
+    grace = polish_kernel.CACHE_LOAD_SECONDS
+    if moves.ready(grace) and polish_kernel.ready(grace):
+        return
+    stage(
+        logger,
+        "compiling the fleet search once, about %.0f s (numba, first run after installation)...",
+        polish_kernel.seconds_left() + (0.0 if moves.ready(0) else FLEET_COMPILE_SECONDS),
+    )
+    moves.ready()
+    polish_kernel.ready()
+
+
+FLEET_COMPILE_SECONDS = 19.0
+"""CPU seconds the fleet search's moves (:mod:`mdpp_opt.ordering.fleet.moves`) take to compile
+on these machines with an empty numba cache, on top of the polish."""
 
 
 def _check_sequence(sequence: tuple[int, ...], k: int, solver: str) -> None:

@@ -31,6 +31,7 @@ from __future__ import annotations
 import os
 import tempfile
 import threading
+import time
 from pathlib import Path
 from typing import NamedTuple
 
@@ -423,7 +424,7 @@ def _try_chain(d, near, tour, pos, fa, fb, t1, depth, work):
         if not _removable(t1, t2, fa, fb):
             continue
         firsts = _chain_steps(
-            d, near, tour, pos, fa, fb, t1, t2, _arc(d, t1, t2), 0, work,
+            d, near, tour, pos, fa, fb, t1, t2, _arc(d, t1, t2), np.int64(0), work,
             work.first_gain, work.first_t3, work.first_t4,
         )  # fmt: skip
         gains = work.first_gain
@@ -514,6 +515,14 @@ def _kick(d, tour, pos, fa, fb, i, lb, lc, work):
     return delta
 
 
+@njit(cache=True)
+def _copy(src, dst):
+    """``dst[:] = src`` for arrays of one length. (The slice assignment compiles a shape check
+    whose error message formats tuples: about 2 of the kernel's 10 seconds of compile.)"""
+    for q in range(src.shape[0]):
+        dst[q] = src[q]
+
+
 @njit(cache=True, nogil=True)
 def kicks(d, near, tour, pos, fa, fb, depth, work, draws, best, state):
     """Iterated local search: for each row ``(i, lb, lc)`` of ``draws``, kick, repair by local
@@ -535,12 +544,12 @@ def kicks(d, near, tour, pos, fa, fb, depth, work, draws, best, state):
         current = before + delta - gain
         if current <= before + EPS:
             state[0] = current
-            best[:] = tour
+            _copy(tour, best)
             if current < state[1] - EPS:
                 state[1] = current
                 better += 1
         else:
-            tour[:] = best
+            _copy(best, tour)
             for q in range(n):
                 pos[tour[q]] = q
             state[0] = before
@@ -549,8 +558,8 @@ def kicks(d, near, tour, pos, fa, fb, depth, work, draws, best, state):
 
 def _compile(sparse: bool = False) -> None:
     """Compile every entry point (or load it from numba's cache) on a tiny problem, with the
-    argument types the polish uses (a first compile takes about 15 s, a load from the cache
-    about 0.3 s); ``sparse``: for costs given as geodesics rather than a matrix."""
+    argument types the polish uses (a first compile takes :data:`COMPILE_SECONDS`, a load from
+    the cache about 0.3 s); ``sparse``: for costs given as geodesics rather than a matrix."""
     n = 9
     angles = 2 * np.pi * np.arange(n) / n
     points = np.column_stack([np.cos(angles), np.sin(angles)])
@@ -570,13 +579,23 @@ def _compile(sparse: bool = False) -> None:
     kicks(costs, near, tour, pos, -1, -1, 2, work, draws, tour.copy(), state)
 
 
+COMPILE_SECONDS = {False: 7.0, True: 8.5}
+"""CPU seconds a first compile takes (matrix costs, geodesic costs) on these machines with an
+empty numba cache (``benchmarks/startup.py`` measures it); a load from the cache takes about
+0.3 s. What :func:`seconds_left` estimates from."""
+
+CACHE_LOAD_SECONDS = 0.5
+"""Longer than a load from numba's cache takes: a kernel not ready by then is compiling."""
+
+
 class _Warm(NamedTuple):
     done: threading.Event
     threads: list[threading.Thread]
     failures: list[BaseException]
+    started: list[float]
 
 
-_warm = {kind: _Warm(threading.Event(), [], []) for kind in (False, True)}
+_warm = {kind: _Warm(threading.Event(), [], [], []) for kind in (False, True)}
 _warm_lock = threading.Lock()
 
 
@@ -601,7 +620,18 @@ def warm_up(sparse: bool = False) -> None:
 
         thread = threading.Thread(target=work, name="mdpp-polish-compile", daemon=True)
         warm.threads.append(thread)
+        warm.started.append(time.monotonic())
         thread.start()
+
+
+def seconds_left(sparse: bool = False) -> float:
+    """About how many seconds the compile started by :func:`warm_up` still needs (at least
+    one; :data:`COMPILE_SECONDS` when it has not started)."""
+    warm = _warm[sparse]
+    if warm.done.is_set():
+        return 0.0
+    elapsed = time.monotonic() - warm.started[0] if warm.started else 0.0
+    return max(1.0, COMPILE_SECONDS[sparse] - elapsed)
 
 
 def ready(timeout: float | None = None, sparse: bool = False) -> bool:
