@@ -19,13 +19,18 @@ from mdpp_opt.ordering.search import polish_kernel as kernel
 
 PACKAGE = Path(mdpp_opt.__file__).parent
 
-# Compile (or load) the kernel in a fresh process and report where numba cached it and
-# whether the kernel's entry points were loaded from that cache.
+# Import the kernel in a fresh process (which sets where numba caches), compile one of its
+# entry points (or load it) and report where numba cached it and whether it was loaded from
+# that cache. One small entry point proves the cache's location as the whole kernel would, for
+# a second of compile instead of ten (the whole kernel's compile is tested in-process).
 PROBE = """
 import json, sys
+import numpy as np
 from mdpp_opt.ordering.search import polish_kernel as kernel
-kernel.ready()
-hits = sum(sum(f.stats.cache_hits.values()) for f in (kernel.kicks, kernel.local_search))
+d = np.ones((3, 3))
+d.flags.writeable = False
+kernel.cycle_length(d, np.arange(3, dtype=np.int64))
+hits = sum(kernel.cycle_length.stats.cache_hits.values())
 print(json.dumps({"hits": hits, "package": kernel.__file__}))
 """
 

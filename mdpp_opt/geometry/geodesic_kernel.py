@@ -23,6 +23,8 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from mdpp_opt import numba_cache  # noqa: F401 - before any kernel: sets numba's cache location
+
 
 class Geodesics(NamedTuple):
     """The arrays :func:`arc` reads (``k`` terminals, ``n`` corners, ``m`` candidates each)."""

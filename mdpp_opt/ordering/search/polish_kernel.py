@@ -3,7 +3,7 @@
 :mod:`mdpp_opt.ordering.search.polish` drives these; the moves, their order and the acceptance rule
 are written down in ``models/routing.md`` ("Polishing the route"). Everything here works on
 numpy arrays so that numba can compile it (``cache=True``: once per installation, then loaded
-from the cache, see :func:`_cache_location`); the entry points release the GIL, so runs in
+from the cache, see :mod:`mdpp_opt.numba_cache`); the entry points release the GIL, so runs in
 separate threads use separate cores. Nothing is compiled at import: :func:`warm_up` compiles
 (or loads) everything in a background thread, started by the routing solver as soon as it
 knows it will polish, so the compile overlaps OR-Tools' first phase; :func:`ready` waits for it
@@ -28,53 +28,16 @@ A move returns the number of nodes it wrote to ``work.touched`` (``0``: no move)
 
 from __future__ import annotations
 
-import os
-import tempfile
 import threading
 import time
-from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
 from numba import njit
-from numba.core import config as numba_config
 from numba.extending import overload
 
+from mdpp_opt import numba_cache  # noqa: F401 - before any kernel: sets numba's cache location
 from mdpp_opt.geometry import geodesic_kernel
-
-
-def _writable(directory: Path) -> bool:
-    try:
-        directory.mkdir(parents=True, exist_ok=True)
-        tempfile.TemporaryFile(dir=directory).close()
-    except OSError:
-        return False
-    return True
-
-
-def _cache_location() -> None:
-    """Make sure numba has somewhere to cache the compiled kernel.
-
-    numba caches beside the source (``__pycache__``) and, when the package directory is
-    read-only (a site-packages install), in the per-user cache directory
-    (``~/.cache/numba``); when neither can be written (a read-only home in a container) it
-    refuses ``cache=True`` at import. Then the cache goes to a per-user folder under the
-    temporary directory instead. A ``NUMBA_CACHE_DIR`` the user set is left alone.
-    """
-    if numba_config.CACHE_DIR:
-        return
-    if _writable(Path(__file__).parent / "__pycache__"):
-        return
-    home = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    if _writable(Path(home) / "numba"):
-        return
-    uid = os.getuid() if hasattr(os, "getuid") else "user"
-    fallback = Path(tempfile.gettempdir()) / f"mdpp-opt-numba-{uid}"
-    if _writable(fallback):
-        numba_config.CACHE_DIR = str(fallback)
-
-
-_cache_location()
 
 EPS = 1e-10
 """Gains at or below this are no gains (float noise)."""
