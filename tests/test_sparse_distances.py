@@ -39,6 +39,9 @@ INSTANCES = Path(__file__).parents[1] / "instances"
 SETTINGS = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
+SLOW = pytest.mark.slow
+
+
 def all_pairs(distances) -> np.ndarray:
     """The sparse F in full, each entry computed on demand."""
     k = distances.size
@@ -104,7 +107,8 @@ def test_sparse_f_equals_dense_f_with_a_robot_radius(data: dict) -> None:
 
 
 @pytest.mark.parametrize("kind", ["convex", "nonconvex", "warehouse"])
-@pytest.mark.parametrize("seed", [1, 2, 3])
+# One map of each kind by default (every kind's geometry is checked); more seeds with -m slow.
+@pytest.mark.parametrize("seed", [1, pytest.param(2, marks=SLOW), pytest.param(3, marks=SLOW)])
 def test_sparse_f_equals_dense_f_on_generated_maps(kind: str, seed: int) -> None:
     instance = generate_instance(12 if kind != "warehouse" else 16, 120, seed=seed, kind=kind)
     check_against_dense(instance)

@@ -32,7 +32,10 @@ def is_route(route: tuple[int, ...], k: int) -> bool:
     return route[0] == 0 and route[-1] == k - 1 and sorted(route) == list(range(k))
 
 
-@pytest.mark.parametrize("seed", [1, 2, 3])
+# One map per end (open and closed) by default; more seeds with -m slow.
+@pytest.mark.parametrize(
+    "seed", [1, pytest.param(2, marks=pytest.mark.slow), pytest.param(3, marks=pytest.mark.slow)]
+)
 @pytest.mark.parametrize("closed", [False, True])
 def test_the_greedy_route_visits_every_node_once_between_the_ends(seed: int, closed: bool) -> None:
     instance = generate_instance(8, 500, seed=seed, kind="nonconvex")
