@@ -30,9 +30,10 @@ def add_command(commands: argparse._SubParsersAction) -> None:
 
 
 def run_validate(args: argparse.Namespace) -> int:
-    from mdpp_opt.pipeline import check
+    from mdpp_opt.pipeline import check, check_size
 
     instance = load(args)
+    check_size(instance, "auto")  # before the progress line, as check() would refuse it
     announce("building visibility graph and distances...")
     # Every task reachable (without a dense F above its size) and a fleet's limits.
     matrix = check(instance).distances.matrix
