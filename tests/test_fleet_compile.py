@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from mdpp_opt.ordering import Problem, Stop
-from mdpp_opt.ordering.fleet import moves
+from mdpp_opt.ordering.fleet import moves, warm
 from mdpp_opt.ordering.fleet.routing import fleet_routing
 
 ENTRY_POINTS = ("push", "local_search", "iterate", "recreate", "reindex", "copy_routes", "better")
@@ -24,7 +24,7 @@ def signatures() -> dict[str, int]:
 
 
 def test_the_search_uses_only_the_signatures_the_warm_up_compiled() -> None:
-    moves.ready()
+    warm.ready()
     warmed = signatures()
     rng = np.random.default_rng(3)
     points = rng.uniform(0, 100, size=(14, 2))
@@ -40,26 +40,26 @@ def test_the_search_uses_only_the_signatures_the_warm_up_compiled() -> None:
 # nothing beyond what the warm-up did.
 PROBE = """
 import json, sys
-from mdpp_opt.ordering.fleet import moves
+from mdpp_opt.ordering.fleet import moves, warm
 
 names = sys.argv[3:]
 def counts():
     return {name: len(getattr(moves, name).signatures) for name in names}
 
 # What the warm-up compiled: the signatures once the CLI's wait for it is over.
-warm = {}
-real_ready = moves.ready
+warmed = {}
+real_ready = warm.ready
 def ready(timeout=None):
     done = real_ready(timeout)
-    if done and not warm:
-        warm.update(counts())
+    if done and not warmed:
+        warmed.update(counts())
     return done
-moves.ready = ready
+warm.ready = ready
 
 from mdpp_opt.cli import main
 code = main(["solve", sys.argv[1], "--solver", "routing", "--time-limit", "2", "-q",
              "-o", sys.argv[2]])
-print(json.dumps({"warm": warm, "after": counts()}))
+print(json.dumps({"warm": warmed, "after": counts()}))
 sys.exit(code)
 """
 

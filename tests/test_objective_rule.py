@@ -9,7 +9,7 @@ import pytest
 
 from mdpp_opt.compare import CompareRow, disagreements
 from mdpp_opt.ordering import Incumbent, Problem, Stop
-from mdpp_opt.ordering.fleet import moves
+from mdpp_opt.ordering.fleet import moves, warm
 from mdpp_opt.ordering.fleet.cp_sat import fleet_cp_sat
 from mdpp_opt.ordering.fleet.enumeration import enumerate_fleet
 from mdpp_opt.ordering.fleet.objective import check_routes, fleet_result
@@ -82,7 +82,7 @@ def test_makespan_order_is_lexicographic_with_ties() -> None:
 
 def test_the_compiled_moves_judge_as_the_rule() -> None:
     # moves.improves is the rule's compiled copy (and never raises the longest route).
-    moves.ready()
+    warm.ready()
     assert moves.TIE == TIE  # the kernel's copy (numba caches it with the kernel's file)
     rng = np.random.default_rng(1)
     for kind, code in (("makespan", moves.MAKESPAN), ("total", moves.TOTAL)):

@@ -15,17 +15,22 @@ import pytest
 
 import mdpp_opt
 from mdpp_opt.ordering import Problem, Stop
-from mdpp_opt.ordering import polish_kernel as kernel
+from mdpp_opt.ordering.search import polish_kernel as kernel
 
 PACKAGE = Path(mdpp_opt.__file__).parent
 
-# Compile (or load) the kernel in a fresh process and report where numba cached it and
-# whether the kernel's entry points were loaded from that cache.
+# Import the kernel in a fresh process (which sets where numba caches), compile one of its
+# entry points (or load it) and report where numba cached it and whether it was loaded from
+# that cache. One small entry point proves the cache's location as the whole kernel would, for
+# a second of compile instead of ten (the whole kernel's compile is tested in-process).
 PROBE = """
 import json, sys
-from mdpp_opt.ordering import polish_kernel as kernel
-kernel.ready()
-hits = sum(sum(f.stats.cache_hits.values()) for f in (kernel.kicks, kernel.local_search))
+import numpy as np
+from mdpp_opt.ordering.search import polish_kernel as kernel
+d = np.ones((3, 3))
+d.flags.writeable = False
+kernel.cycle_length(d, np.arange(3, dtype=np.int64))
+hits = sum(kernel.cycle_length.stats.cache_hits.values())
 print(json.dumps({"hits": hits, "package": kernel.__file__}))
 """
 
@@ -36,7 +41,7 @@ def installed_read_only(tmp_path: Path) -> Path:
     permission bits, but nobody can create files inside a file)."""
     site = tmp_path / "site"
     shutil.copytree(PACKAGE, site / "mdpp_opt", ignore=shutil.ignore_patterns("__pycache__"))
-    for folder in (site / "mdpp_opt", site / "mdpp_opt" / "ordering"):
+    for folder in [site / "mdpp_opt", *(p for p in (site / "mdpp_opt").rglob("*") if p.is_dir())]:
         (folder / "__pycache__").write_text("not a directory")
     return site
 
@@ -91,8 +96,8 @@ def test_routing_never_waits_for_the_compile_past_its_deadline(
 ) -> None:
     """On a cold cache the compile (about 15 s) may outlast the search: the routing solver
     waits for it only as long as its deadline allows, then returns OR-Tools' route."""
-    import mdpp_opt.ordering.portfolio as portfolio
-    from mdpp_opt.ordering.routing import routing
+    import mdpp_opt.ordering.search.portfolio as portfolio
+    from mdpp_opt.ordering.search.routing import routing
 
     waited: list[float | None] = []
 
@@ -122,6 +127,7 @@ def test_solve_waits_for_the_compile_before_the_search_clock_starts(
     import importlib
 
     solve_module = importlib.import_module("mdpp_opt.solve")  # not the package's function
+    stages = importlib.import_module("mdpp_opt.pipeline.stages")  # where solve() prepares
     from mdpp_opt.readers.json_instance import instance_from_mapping
 
     events: list[str] = []
@@ -133,7 +139,7 @@ def test_solve_waits_for_the_compile_before_the_search_clock_starts(
             compiled[0] = True
         return compiled[0]
 
-    real = solve_module.prepared_solver
+    real = stages.prepared_solver
 
     def prepared(name: str, size: int) -> object:
         solver = real(name, size)
@@ -146,10 +152,11 @@ def test_solve_waits_for_the_compile_before_the_search_clock_starts(
 
     monkeypatch.setattr(kernel, "warm_up", lambda sparse=False: events.append("warm_up"))
     monkeypatch.setattr(kernel, "ready", ready)
-    monkeypatch.setattr(solve_module, "prepared_solver", prepared)
+    monkeypatch.setattr(stages, "prepared_solver", prepared)
     rng = np.random.default_rng(5)
     tasks = rng.uniform(1, 99, (60, 2)).round(3).tolist()
     instance = instance_from_mapping({"start": [0, 0], "end": [100, 100], "tasks": tasks})
     plan = solve_module.solve(instance, solver="routing", time_limit=1)
     assert sorted(plan.order) == list(range(60))
-    assert events[:4] == ["warm_up", "ready(0)", "ready(None)", "search"]
+    grace = f"ready({kernel.CACHE_LOAD_SECONDS})"  # a load from the cache needs no message
+    assert events[:4] == ["warm_up", grace, "ready(None)", "search"]

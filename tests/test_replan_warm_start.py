@@ -7,7 +7,7 @@ import itertools
 import numpy as np
 import pytest
 
-from mdpp_opt.ordering.held_karp import held_karp
+from mdpp_opt.ordering.exact.held_karp import held_karp
 from mdpp_opt.ordering.problem import Problem
 from mdpp_opt.ordering.stop import Stop
 from mdpp_opt.replan.warm_start import insert_cheapest, reduce_kept, route_value
@@ -71,7 +71,7 @@ def test_cheapest_insertion_puts_a_task_where_it_costs_least_after_the_kept():
 
 
 def test_routing_starts_from_the_initial_route():
-    from mdpp_opt.ordering.routing import routing
+    from mdpp_opt.ordering.search.routing import routing
 
     problem = points_problem(40, seed=2)
     rng = np.random.default_rng(1)
@@ -94,7 +94,7 @@ def test_hinted_cp_sat_and_auto_accept_the_initial_route():
 
 
 def test_the_single_run_rule_matches_the_portfolio():
-    from mdpp_opt.ordering.portfolio import POLISH_LANES, RUN_SECONDS_PER_NODE, merge_runs
+    from mdpp_opt.ordering.search.portfolio import POLISH_LANES, RUN_SECONDS_PER_NODE, merge_runs
     from mdpp_opt.replan.api import SINGLE_RUN_SECONDS_PER_NODE, _single_run
 
     assert POLISH_LANES * RUN_SECONDS_PER_NODE == SINGLE_RUN_SECONDS_PER_NODE

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-import mdpp_opt.ordering.enumeration as single_enumeration
+import mdpp_opt.ordering.exact.enumeration as single_enumeration
 import mdpp_opt.ordering.fleet.enumeration as fleet_enumeration
 from mdpp_opt.cli import main
 from mdpp_opt.errors import MdppError

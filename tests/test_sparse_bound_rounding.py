@@ -13,13 +13,13 @@ from mdpp_opt.geometry.freespace import free_space_of
 from mdpp_opt.geometry.sparse_distances import sparse_terminal_distances
 from mdpp_opt.instance import Instance
 from mdpp_opt.ordering import Problem, Stop, get_solver
-from mdpp_opt.ordering import sparse_routing as sparse_routing_module
-from mdpp_opt.ordering.lower_bound import checked_bound, lower_bound
+from mdpp_opt.ordering.bounds.lower_bound import checked_bound, lower_bound
 from mdpp_opt.ordering.metric import metric_cost
 from mdpp_opt.ordering.result import OPTIMAL
-from mdpp_opt.ordering.sparse_bound import sparse_lower_bound
-from mdpp_opt.ordering.sparse_problem import SparseProblem
-from mdpp_opt.ordering.sparse_routing import sparse_routing
+from mdpp_opt.ordering.sparse import sparse_routing as sparse_routing_module
+from mdpp_opt.ordering.sparse.sparse_bound import sparse_lower_bound
+from mdpp_opt.ordering.sparse.sparse_problem import SparseProblem
+from mdpp_opt.ordering.sparse.sparse_routing import sparse_routing
 
 METRICS = ("EUC_2D", "CEIL_2D")
 
@@ -114,7 +114,7 @@ def test_the_cli_exits_70_with_details_under_v(
     import json
 
     from mdpp_opt import cli
-    from mdpp_opt.ordering import routing
+    from mdpp_opt.ordering.search import routing
 
     path = tmp_path / "i.json"
     tasks = [[float(x), float(y)] for x in range(5) for y in range(4)]

@@ -15,10 +15,10 @@ from mdpp_opt.generate import generate_instance
 from mdpp_opt.geometry.distances import distance_matrix
 from mdpp_opt.geometry.sparse_distances import sparse_distances
 from mdpp_opt.ordering import Problem, Stop, get_solver
-from mdpp_opt.ordering.greedy import greedy_route
 from mdpp_opt.ordering.result import Incumbent
-from mdpp_opt.ordering.sparse_problem import SparseProblem
-from mdpp_opt.ordering.sparse_routing import default_time_limit, sparse_routing
+from mdpp_opt.ordering.sparse.greedy import greedy_route
+from mdpp_opt.ordering.sparse.sparse_problem import SparseProblem
+from mdpp_opt.ordering.sparse.sparse_routing import default_time_limit, sparse_routing
 
 
 def both(instance):
@@ -32,7 +32,10 @@ def is_route(route: tuple[int, ...], k: int) -> bool:
     return route[0] == 0 and route[-1] == k - 1 and sorted(route) == list(range(k))
 
 
-@pytest.mark.parametrize("seed", [1, 2, 3])
+# One map per end (open and closed) by default; more seeds with -m slow.
+@pytest.mark.parametrize(
+    "seed", [1, pytest.param(2, marks=pytest.mark.slow), pytest.param(3, marks=pytest.mark.slow)]
+)
 @pytest.mark.parametrize("closed", [False, True])
 def test_the_greedy_route_visits_every_node_once_between_the_ends(seed: int, closed: bool) -> None:
     instance = generate_instance(8, 500, seed=seed, kind="nonconvex")

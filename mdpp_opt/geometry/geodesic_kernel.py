@@ -11,7 +11,7 @@ The compiled code reads them packed into one flat float64 buffer (:func:`pack`; 
 exact in a float64 up to ``2^53``): a compiled function takes an array argument at the cost of
 a pointer, while a tuple of twenty arrays costs it a copy of all of them at every call, which
 made each length ten times slower than the lookup in a matrix. The route polish
-(:mod:`mdpp_opt.ordering.polish_kernel`) takes such a buffer where it would take the matrix.
+(:mod:`mdpp_opt.ordering.search.polish_kernel`) takes such a buffer where it would take the matrix.
 The entry points release the GIL.
 """
 
@@ -22,6 +22,8 @@ from typing import NamedTuple
 
 import numpy as np
 from numba import njit
+
+from mdpp_opt import numba_cache  # noqa: F401 - before any kernel: sets numba's cache location
 
 
 class Geodesics(NamedTuple):
@@ -210,15 +212,16 @@ def with_cache(buffer: np.ndarray, slots: int) -> np.ndarray:
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _at(G, field):
+    # Inlined: as a call, numba compiled it once per header slot (each a literal argument).
     return int(G[field])
 
 
 @njit(cache=True)
 def _meets(px, py, qx, qy, ax, ay, bx, by):
     """Whether closed segments ``p q`` and ``a b`` share a point (orientation test, the same
-    arithmetic as :func:`mdpp_opt.geometry.visibility._segments_meet`)."""
+    arithmetic as :func:`mdpp_opt.geometry.walls._segments_meet`)."""
     ux, uy = qx - px, qy - py
     o1 = ux * (ay - py) - uy * (ax - px)
     o2 = ux * (by - py) - uy * (bx - px)
@@ -267,7 +270,7 @@ def _piece_blocked(G, px, py, qx, qy):
 @njit(cache=True)
 def blocked(G, ax, ay, bx, by):
     """Whether the segment ``a b`` meets a wall: the exact test of
-    :meth:`mdpp_opt.geometry.visibility.Walls.crossed`, one segment at a time.
+    :meth:`mdpp_opt.geometry.walls.Walls.crossed`, one segment at a time.
 
     The segment is cut into pieces no longer than a cell (as there), tested from both ends
     inwards: a blocked segment usually meets its wall near one end.

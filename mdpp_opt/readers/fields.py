@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import reprlib
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -13,15 +12,10 @@ from shapely.validation import explain_validity
 
 from mdpp_opt.errors import InstanceError
 from mdpp_opt.instance import MAX_ROBOTS, OBJECTIVES, Point, Ring, Robot
+from mdpp_opt.readers.base import BOUNDED_REPR, MAX_MAGNITUDE
 
 if TYPE_CHECKING:
     from mdpp_opt.occupancy import OccupancyGrid
-
-MAX_MAGNITUDE = 1e12
-"""Largest coordinate (or radius) accepted. Squared distances of larger values lose all
-precision the geometric tolerances rely on (and overflow near 1e154), so they are refused
-rather than planned wrongly; 1e12 still holds any map in metres, even in geographic
-projections."""
 
 
 def parse_number(value: Any, element: str) -> float:
@@ -84,27 +78,13 @@ JSON_TYPES = {
 }
 
 
-def _bounded_repr() -> reprlib.Repr:
-    """A repr that shows a few items per level, a few levels deep, and cuts long strings: the
-    cost of rendering stays small for any value (a ``repr`` walks all of it)."""
-    shown = reprlib.Repr()
-    shown.maxlevel = 3
-    shown.maxlist = shown.maxtuple = shown.maxdict = shown.maxset = 6
-    shown.maxstring = shown.maxother = 40
-    shown.maxlong = 40
-    return shown
-
-
-BOUNDED_REPR = _bounded_repr()
-
-
 def json_type(value: Any) -> str:
     """What ``value`` is called in JSON (``an array``, ``null``...), for error messages."""
     return JSON_TYPES.get(type(value).__name__, type(value).__name__)
 
 
 def _short(value: Any) -> str:
-    text = repr(value)
+    text = BOUNDED_REPR.repr(value)  # bounded work, however large the value
     return text if len(text) <= 40 else text[:37] + "..."
 
 

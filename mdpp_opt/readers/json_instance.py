@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import json
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 from mdpp_opt.errors import InstanceError
 from mdpp_opt.instance import Instance, Task
+from mdpp_opt.readers.base import decode_json
 from mdpp_opt.readers.fields import (
     json_type,
     parse_map,
@@ -185,15 +185,3 @@ def read_json_instance(text: str, default_name: str, *, base: Path | None = None
     """
     data = decode_json(text)
     return instance_from_mapping(data, default_name, base=base)
-
-
-def decode_json(text: str) -> Any:
-    """``json.loads`` whose failures (syntax, absurd nesting) become :class:`InstanceError`."""
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InstanceError(
-            f"invalid JSON at line {exc.lineno} column {exc.colno}: {exc.msg}", "file"
-        ) from None
-    except RecursionError:
-        raise InstanceError("invalid JSON: nested too deeply", "file") from None

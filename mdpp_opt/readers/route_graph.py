@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from mdpp_opt.errors import InstanceError
-from mdpp_opt.readers.fields import MAX_MAGNITUDE
+from mdpp_opt.readers.base import MAX_MAGNITUDE
 
 MAX_GRAPH_BYTES = 256 * 1024 * 1024
 """Largest graph file read (the instance files' own limit)."""
@@ -111,8 +111,7 @@ def read_route_graph(path: Path, shown: str) -> RouteGraph:
     InstanceError
         ``graph <name>: ...`` naming the first offending feature.
     """
-    from mdpp_opt.readers import _read_text
-    from mdpp_opt.readers.json_instance import decode_json
+    from mdpp_opt.readers.base import _read_text, decode_json
 
     label = f"graph {Path(shown.replace(chr(92), '/')).name or shown}"
     text = _read_text(

@@ -31,7 +31,7 @@ from typing import Any
 
 from mdpp_opt.errors import InstanceError
 from mdpp_opt.instance import Quaternion, Task
-from mdpp_opt.readers.fields import MAX_MAGNITUDE
+from mdpp_opt.readers.base import MAX_MAGNITUDE
 
 MAX_TASK_FILE_BYTES = 64 * 1024 * 1024
 """Largest task file read (a million waypoints fit)."""
@@ -54,7 +54,7 @@ def read_task_file(path: Path, shown: str) -> tuple[Task, ...]:
     InstanceError
         Naming the file and the offending entry or line.
     """
-    from mdpp_opt.readers import _read_text
+    from mdpp_opt.readers.base import _read_text
 
     suffix = path.suffix.lower()
     label = Path(shown.replace("\\", "/")).name or shown

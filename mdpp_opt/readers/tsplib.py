@@ -7,7 +7,7 @@ import re
 
 from mdpp_opt.errors import InstanceError
 from mdpp_opt.instance import Instance, Task
-from mdpp_opt.readers.fields import MAX_MAGNITUDE
+from mdpp_opt.readers.base import MAX_MAGNITUDE
 
 SUPPORTED_METRICS = ("EUC_2D", "CEIL_2D")
 

@@ -38,9 +38,10 @@ BOUND_SHARE = 0.25
 """Part of a re-plan's search time its lower bound may take."""
 
 SINGLE_RUN_SECONDS_PER_NODE = 0.004
-"""Below this many seconds per node the polish portfolio would run one polish anyway (two lanes
-of :data:`~mdpp_opt.ordering.portfolio.RUN_SECONDS_PER_NODE` each): the re-plan then calls the
-polish itself and never imports the portfolio's CP-SAT merge (half a second of start-up)."""
+"""Below this many seconds per node the polish portfolio would run one polish anyway (two
+lanes of :data:`~mdpp_opt.ordering.search.portfolio.RUN_SECONDS_PER_NODE` each): the re-plan
+then calls the polish itself and never imports the portfolio's CP-SAT merge (half a second of
+start-up)."""
 
 
 def default_time_limit(tasks: int) -> float:
@@ -170,14 +171,14 @@ def _prepare(solver: str, tasks: int, fleet: bool, single: bool) -> threading.Th
     """
 
     def work() -> None:
-        from mdpp_opt.ordering import polish_kernel
+        from mdpp_opt.ordering.search import polish_kernel
 
         if solver == "auto" and not fleet and tasks + 2 >= POLISH_MIN_NODES:
-            import mdpp_opt.ordering.lower_bound
-            import mdpp_opt.ordering.polish
+            import mdpp_opt.ordering.bounds.lower_bound
+            import mdpp_opt.ordering.search.polish
 
             if not single:
-                import mdpp_opt.ordering.portfolio  # noqa: F401
+                import mdpp_opt.ordering.search.portfolio  # noqa: F401
         else:
             from mdpp_opt.ordering.registry import prepared_solver
 
@@ -310,18 +311,18 @@ def _single_search(
 
 def _warm_polish(problem: Problem, start: Route, stop: Stop, seed: int) -> OrderResult:
     """The polish portfolio from ``start``, then the Held-Karp bound in what is left."""
-    from mdpp_opt.ordering.lower_bound import lower_bound
+    from mdpp_opt.ordering.bounds.lower_bound import lower_bound
 
     bound_at = stop.deadline - BOUND_SHARE * stop.remaining() if stop.timed else None
     search = stop.until(bound_at) if bound_at is not None else stop
     if search.timed and _single_run(search.remaining(), problem.size):
-        from mdpp_opt.ordering import polish_kernel
-        from mdpp_opt.ordering.polish import polish
+        from mdpp_opt.ordering.search import polish_kernel
+        from mdpp_opt.ordering.search.polish import polish
 
         ready = polish_kernel.ready(search.remaining())
         route = polish(problem, start, search, seed=seed) if ready else start
     else:
-        from mdpp_opt.ordering.portfolio import polish_portfolio
+        from mdpp_opt.ordering.search.portfolio import polish_portfolio
 
         route = polish_portfolio(problem, start, search, seed=seed)
     length = problem.length(route)

@@ -91,7 +91,7 @@ def load_events(path: str | os.PathLike[str]) -> Events:
     InstanceError
         Element ``events``: unreadable, not JSON, or malformed (naming the field).
     """
-    from mdpp_opt.readers import _read_text
+    from mdpp_opt.readers.base import _read_text
     from mdpp_opt.readers.json_instance import decode_json
 
     file = Path(path)

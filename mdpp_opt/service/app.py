@@ -265,7 +265,6 @@ class Service:
 def create_app(settings: Settings, service: Service | None = None) -> FastAPI:
     """The application for ``settings`` (the pool starts with the app's lifespan)."""
     from mdpp_opt import __name__ as package
-    from mdpp_opt.service.command import version
 
     service = service or Service(settings)
 
@@ -702,3 +701,14 @@ class BodyLimit:
 
 def _size(limit: int) -> str:
     return f"{limit / 2**20:g} MB" if limit >= 1 << 20 else f"{limit} bytes"
+
+
+def version() -> str:
+    """The installed mdpp-opt version (``unknown`` when it is not installed)."""
+    from importlib.metadata import PackageNotFoundError
+    from importlib.metadata import version as installed
+
+    try:
+        return installed("mdpp-opt")
+    except PackageNotFoundError:
+        return "unknown"

@@ -141,17 +141,6 @@ def run(args: argparse.Namespace) -> int:
     return EXIT_OK if server.started else EXIT_USAGE
 
 
-def version() -> str:
-    """The installed mdpp-opt version (``unknown`` when it is not installed)."""
-    from importlib.metadata import PackageNotFoundError
-    from importlib.metadata import version as installed
-
-    try:
-        return installed("mdpp-opt")
-    except PackageNotFoundError:
-        return "unknown"
-
-
 def _loopback(host: str) -> bool:
     if host == "localhost":
         return True

@@ -4,7 +4,7 @@ recreate, and the iterated search that uses them.
 :mod:`mdpp_opt.ordering.fleet.search` drives these in batches; the moves and the acceptance rule
 are written down in ``models/fleet.md`` ("Routing, moves between routes, and the lower bound").
 Everything works on numpy arrays so that numba can compile it (``cache=True``; the cache
-location is the polish kernel's, :mod:`mdpp_opt.ordering.polish_kernel`); the entry points
+location is the polish kernel's, :mod:`mdpp_opt.ordering.search.polish_kernel`); the entry points
 release the GIL, so two lanes in two threads use two cores. Nothing is compiled at import:
 :func:`warm_up` compiles (or loads) in a background thread, :func:`ready` waits for it.
 
@@ -31,13 +31,12 @@ a move never raises the longest route, so that makespans within a tie cannot cre
 
 from __future__ import annotations
 
-import threading
 from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
-from mdpp_opt.ordering import polish_kernel  # noqa: F401 - sets numba's cache location
+from mdpp_opt.ordering.search import polish_kernel  # noqa: F401 - sets numba's cache location
 
 TIE = 1e-5
 """:data:`mdpp_opt.ordering.objective.TIE`, restated here (tested equal): numba's cache checks
@@ -828,80 +827,3 @@ def iterate(
             copy_routes(trial, best)
             improved += 1
     return improved
-
-
-def _compile() -> None:
-    """Compile every entry point (or load it from numba's cache) on a tiny problem, with the
-    arguments built exactly as the search builds them (:func:`~mdpp_opt.ordering.fleet.search.
-    kernel_arrays` of a :class:`~mdpp_opt.ordering.problem.Problem`: read-only costs and
-    tasks), so that the first search compiles nothing inside its clock (numba compiles a
-    read-only array apart from a writable one)."""
-    from mdpp_opt.ordering.fleet.search import kernel_arrays, objective_code
-    from mdpp_opt.ordering.problem import Problem
-
-    points = np.array([[0, 0], [4, 0], [1, 1], [2, 3], [3, 1], [1, 3], [3, 3], [2, 0]], float)
-    d = np.sqrt(((points[:, None, :] - points[None, :, :]) ** 2).sum(axis=2))
-    routes = [(0, 2, 3, 4, 0), (1, 5, 6, 7, 1)]
-    for objective in ("makespan", "total"):
-        problem = Problem(d, (0, 1), (0, 1), objective=objective, max_lengths=(100.0, None))
-        near, adj, tasks, limit = kernel_arrays(problem)
-        code = objective_code(problem)
-        cost = problem.cost
-        size = problem.size
-        current = routes_arrays(size, routes, cost)
-        trial = routes_arrays(size, routes, cost)
-        best = routes_arrays(size, routes, cost)
-        work = workspace(size, current.seq.shape[1], 0)
-        for v in tasks:
-            push(current, work, v)
-        local_search(cost, near, current, limit, code, problem.symmetric, tasks, work, True)
-        iterate(
-            cost, near, adj, limit, code, problem.symmetric, tasks, current, trial, best,
-            2, 0.01, 0.001, 3, 2, 0.01, 0.001, work,
-        )  # fmt: skip
-        better(trial, best, code)
-        copy_routes(trial, current)
-        work.removed[: len(tasks)] = tasks
-        empty = routes_arrays(size, [(0, 0), (1, 1)], cost)
-        recreate(cost, empty, limit, code, len(tasks), 0.0, work)
-
-
-_compiled = threading.Event()
-_warm_lock = threading.Lock()
-_warm_thread: list[threading.Thread] = []
-_warm_failure: list[BaseException] = []
-
-
-def warm_up() -> None:
-    """Start compiling (or loading) the kernel in a background thread; return at once."""
-    with _warm_lock:
-        if _warm_thread:
-            return
-
-        def work() -> None:
-            try:
-                _compile()
-            except BaseException as exc:  # re-raised by ready() in the caller's thread
-                _warm_failure.append(exc)
-            finally:
-                _compiled.set()
-
-        thread = threading.Thread(target=work, name="mdpp-fleet-compile", daemon=True)
-        _warm_thread.append(thread)
-        thread.start()
-
-
-def ready(timeout: float | None = None) -> bool:
-    """Whether the kernel is compiled, waiting up to ``timeout`` seconds (``None``: until it
-    is); starts :func:`warm_up` if nobody has.
-
-    Raises
-    ------
-    BaseException
-        Whatever the compile raised.
-    """
-    warm_up()
-    done = _compiled.wait(timeout)
-    if done and _warm_failure:
-        raise _warm_failure[0]
-    return done

@@ -16,15 +16,21 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from mdpp_opt.ordering import polish_kernel
-from mdpp_opt.ordering.candidates import nearest
-from mdpp_opt.ordering.fleet import moves
+from mdpp_opt.ordering.fleet import moves, warm
+from mdpp_opt.ordering.fleet.kernel_inputs import (  # re-exported: their old home
+    ADJ_COUNT as ADJ_COUNT,
+)
+from mdpp_opt.ordering.fleet.kernel_inputs import NEAR_COUNT as NEAR_COUNT
+from mdpp_opt.ordering.fleet.kernel_inputs import (
+    kernel_arrays,
+    objective_code,
+)
 from mdpp_opt.ordering.fleet.objective import routes_key, rule
-from mdpp_opt.ordering.objective import LIMIT_TOLERANCE
-from mdpp_opt.ordering.polish import polish
-from mdpp_opt.ordering.portfolio import polish_lanes
-from mdpp_opt.ordering.problem import MAKESPAN, Problem
+from mdpp_opt.ordering.problem import Problem
 from mdpp_opt.ordering.result import Route
+from mdpp_opt.ordering.search import polish_kernel
+from mdpp_opt.ordering.search.polish import polish
+from mdpp_opt.ordering.search.portfolio import polish_lanes
 from mdpp_opt.ordering.stop import Stop
 
 BATCH_SECONDS = 0.05
@@ -61,12 +67,6 @@ TOTAL_WEIGHT = 1e-3
 """Weight of the total in the score the acceptance compares under the makespan objective (the
 longest route counts in full); the best plan is still kept by the exact lexicographic order."""
 
-NEAR_COUNT = 12
-"""Candidates per node on asymmetric costs (symmetric costs use the polish's candidate lists,
-nearest and alpha-nearest)."""
-
-ADJ_COUNT = 64
-"""Nearest tasks per task the ruin picks its strings around."""
 
 POLISH_SHARE = 0.1
 """Part of the improvement's time the final polish of each route gets (symmetric costs)."""
@@ -75,35 +75,6 @@ POLISH_KICKS = 200
 """Polish kicks per route when the search is bounded by a ``solution_limit``."""
 
 _OFFER_INTERVAL = 0.25
-
-
-def kernel_arrays(problem: Problem) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The candidate lists, the ruin's neighbour lists, the tasks and the limits (with their
-    tolerance) the kernel works with."""
-    k = problem.size
-    if problem.symmetric and k > 9:
-        rows = [[int(c) for c in row if c != i] for i, row in enumerate(problem.candidates)]
-    else:
-        rows = nearest(problem.cost, min(NEAR_COUNT, k - 1)).tolist() if k > 1 else [[]]
-    width = max((len(row) for row in rows), default=1) or 1
-    near = np.full((k, width), -1, dtype=np.int64)
-    for i, row in enumerate(rows):
-        near[i, : len(row)] = row
-    tasks = np.asarray(problem.tasks, dtype=np.int64)
-    adj = np.full((k, max(1, min(ADJ_COUNT, len(tasks) - 1))), -1, dtype=np.int64)
-    if len(tasks) > 1:
-        sub = problem.cost[np.ix_(tasks, tasks)]
-        order = nearest(sub, adj.shape[1])
-        adj[tasks, :] = tasks[order]
-    limit = np.array(
-        [problem.limit(r) * (1 + LIMIT_TOLERANCE) for r in range(problem.route_count)],
-        dtype=np.float64,
-    )
-    return near, adj, tasks, limit
-
-
-def objective_code(problem: Problem) -> int:
-    return moves.MAKESPAN if problem.objective == MAKESPAN else moves.TOTAL
 
 
 class _Lane:
@@ -148,7 +119,7 @@ def improve(
         Routes never worse than ``routes`` in the objective's order, within every limit.
     """
     start = [tuple(int(v) for v in route) for route in routes]
-    if len(problem.tasks) == 0 or not moves.ready(stop.remaining() if stop.timed else None):
+    if len(problem.tasks) == 0 or not warm.ready(stop.remaining() if stop.timed else None):
         return start
     bounded = stop.solution_limit is not None
     polishing = problem.symmetric
@@ -247,7 +218,7 @@ def polish_routes(
     problem: Problem, routes: Sequence[Route], stop: Stop, *, seed: int
 ) -> list[Route]:
     """Each route through its own nodes shortened by the single-route polish
-    (:func:`~mdpp_opt.ordering.polish.polish`; symmetric costs, routes of 8 nodes or more).
+    (:func:`~mdpp_opt.ordering.search.polish.polish`; symmetric costs, routes of 8 nodes or more).
 
     A shorter route never raises the makespan or the total and keeps its limit. With a
     ``solution_limit`` each route gets :data:`POLISH_KICKS` kicks; else the routes share the

@@ -1,9 +1,9 @@
 """The compiled inner loops of the route polish: 2-opt, Or-opt, Lin-Kernighan chains, kicks.
 
-:mod:`mdpp_opt.ordering.polish` drives these; the moves, their order and the acceptance rule
+:mod:`mdpp_opt.ordering.search.polish` drives these; the moves, their order and the acceptance rule
 are written down in ``models/routing.md`` ("Polishing the route"). Everything here works on
 numpy arrays so that numba can compile it (``cache=True``: once per installation, then loaded
-from the cache, see :func:`_cache_location`); the entry points release the GIL, so runs in
+from the cache, see :mod:`mdpp_opt.numba_cache`); the entry points release the GIL, so runs in
 separate threads use separate cores. Nothing is compiled at import: :func:`warm_up` compiles
 (or loads) everything in a background thread, started by the routing solver as soon as it
 knows it will polish, so the compile overlaps OR-Tools' first phase; :func:`ready` waits for it
@@ -28,52 +28,16 @@ A move returns the number of nodes it wrote to ``work.touched`` (``0``: no move)
 
 from __future__ import annotations
 
-import os
-import tempfile
 import threading
-from pathlib import Path
+import time
 from typing import NamedTuple
 
 import numpy as np
 from numba import njit
-from numba.core import config as numba_config
 from numba.extending import overload
 
+from mdpp_opt import numba_cache  # noqa: F401 - before any kernel: sets numba's cache location
 from mdpp_opt.geometry import geodesic_kernel
-
-
-def _writable(directory: Path) -> bool:
-    try:
-        directory.mkdir(parents=True, exist_ok=True)
-        tempfile.TemporaryFile(dir=directory).close()
-    except OSError:
-        return False
-    return True
-
-
-def _cache_location() -> None:
-    """Make sure numba has somewhere to cache the compiled kernel.
-
-    numba caches beside the source (``__pycache__``) and, when the package directory is
-    read-only (a site-packages install), in the per-user cache directory
-    (``~/.cache/numba``); when neither can be written (a read-only home in a container) it
-    refuses ``cache=True`` at import. Then the cache goes to a per-user folder under the
-    temporary directory instead. A ``NUMBA_CACHE_DIR`` the user set is left alone.
-    """
-    if numba_config.CACHE_DIR:
-        return
-    if _writable(Path(__file__).parent / "__pycache__"):
-        return
-    home = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    if _writable(Path(home) / "numba"):
-        return
-    uid = os.getuid() if hasattr(os, "getuid") else "user"
-    fallback = Path(tempfile.gettempdir()) / f"mdpp-opt-numba-{uid}"
-    if _writable(fallback):
-        numba_config.CACHE_DIR = str(fallback)
-
-
-_cache_location()
 
 EPS = 1e-10
 """Gains at or below this are no gains (float noise)."""
@@ -423,7 +387,7 @@ def _try_chain(d, near, tour, pos, fa, fb, t1, depth, work):
         if not _removable(t1, t2, fa, fb):
             continue
         firsts = _chain_steps(
-            d, near, tour, pos, fa, fb, t1, t2, _arc(d, t1, t2), 0, work,
+            d, near, tour, pos, fa, fb, t1, t2, _arc(d, t1, t2), np.int64(0), work,
             work.first_gain, work.first_t3, work.first_t4,
         )  # fmt: skip
         gains = work.first_gain
@@ -514,6 +478,14 @@ def _kick(d, tour, pos, fa, fb, i, lb, lc, work):
     return delta
 
 
+@njit(cache=True)
+def _copy(src, dst):
+    """``dst[:] = src`` for arrays of one length. (The slice assignment compiles a shape check
+    whose error message formats tuples: about 2 of the kernel's 10 seconds of compile.)"""
+    for q in range(src.shape[0]):
+        dst[q] = src[q]
+
+
 @njit(cache=True, nogil=True)
 def kicks(d, near, tour, pos, fa, fb, depth, work, draws, best, state):
     """Iterated local search: for each row ``(i, lb, lc)`` of ``draws``, kick, repair by local
@@ -535,12 +507,12 @@ def kicks(d, near, tour, pos, fa, fb, depth, work, draws, best, state):
         current = before + delta - gain
         if current <= before + EPS:
             state[0] = current
-            best[:] = tour
+            _copy(tour, best)
             if current < state[1] - EPS:
                 state[1] = current
                 better += 1
         else:
-            tour[:] = best
+            _copy(best, tour)
             for q in range(n):
                 pos[tour[q]] = q
             state[0] = before
@@ -549,8 +521,8 @@ def kicks(d, near, tour, pos, fa, fb, depth, work, draws, best, state):
 
 def _compile(sparse: bool = False) -> None:
     """Compile every entry point (or load it from numba's cache) on a tiny problem, with the
-    argument types the polish uses (a first compile takes about 15 s, a load from the cache
-    about 0.3 s); ``sparse``: for costs given as geodesics rather than a matrix."""
+    argument types the polish uses (a first compile takes :data:`COMPILE_SECONDS`, a load from
+    the cache about 0.3 s); ``sparse``: for costs given as geodesics rather than a matrix."""
     n = 9
     angles = 2 * np.pi * np.arange(n) / n
     points = np.column_stack([np.cos(angles), np.sin(angles)])
@@ -570,13 +542,23 @@ def _compile(sparse: bool = False) -> None:
     kicks(costs, near, tour, pos, -1, -1, 2, work, draws, tour.copy(), state)
 
 
+COMPILE_SECONDS = {False: 7.0, True: 8.5}
+"""CPU seconds a first compile takes (matrix costs, geodesic costs) on these machines with an
+empty numba cache (``benchmarks/startup.py`` measures it); a load from the cache takes about
+0.3 s. What :func:`seconds_left` estimates from."""
+
+CACHE_LOAD_SECONDS = 0.5
+"""Longer than a load from numba's cache takes: a kernel not ready by then is compiling."""
+
+
 class _Warm(NamedTuple):
     done: threading.Event
     threads: list[threading.Thread]
     failures: list[BaseException]
+    started: list[float]
 
 
-_warm = {kind: _Warm(threading.Event(), [], []) for kind in (False, True)}
+_warm = {kind: _Warm(threading.Event(), [], [], []) for kind in (False, True)}
 _warm_lock = threading.Lock()
 
 
@@ -601,7 +583,18 @@ def warm_up(sparse: bool = False) -> None:
 
         thread = threading.Thread(target=work, name="mdpp-polish-compile", daemon=True)
         warm.threads.append(thread)
+        warm.started.append(time.monotonic())
         thread.start()
+
+
+def seconds_left(sparse: bool = False) -> float:
+    """About how many seconds the compile started by :func:`warm_up` still needs (at least
+    one; :data:`COMPILE_SECONDS` when it has not started)."""
+    warm = _warm[sparse]
+    if warm.done.is_set():
+        return 0.0
+    elapsed = time.monotonic() - warm.started[0] if warm.started else 0.0
+    return max(1.0, COMPILE_SECONDS[sparse] - elapsed)
 
 
 def ready(timeout: float | None = None, sparse: bool = False) -> bool:
