@@ -71,10 +71,10 @@ def crash_on(name: str | None) -> None:
     job = importlib.import_module("mdpp_opt.batch.job")
     load = job.__dict__.setdefault("_load_before_the_test", job._load)
 
-    def dying(item: object) -> object:
-        if Path(item.path).name == name:  # type: ignore[attr-defined]
+    def dying(job: object, shared: object) -> object:
+        if Path(job.item.path).name == name:  # type: ignore[attr-defined]
             os._exit(13)
-        return load(item)
+        return load(job, shared)
 
     job._load = load if name is None else dying
 
@@ -284,7 +284,7 @@ def test_compare_on_a_real_cluster_writes_the_study(scheduler, tmp_path):
     assert list(rows[0]) == ["instance", "solver", "length", "status", "bound", "seconds", "note"]
     solvers = ("enumerate", "cp-sat", "held-karp", "routing")
     for file in files:
-        name = load_instance(file).name
+        name = file.stem  # the study goes by the input's stem, as its files do
         mine = {row["solver"]: row for row in rows if row["instance"] == name}
         assert set(mine) == set(solvers)
         best = solve(load_instance(file), solver="held-karp").length

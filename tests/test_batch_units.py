@@ -20,7 +20,7 @@ import pytest
 
 from mdpp_opt import load_instance, solve
 from mdpp_opt.batch.inputs import expand_inputs, unique_stems
-from mdpp_opt.batch.job import Job, run_job
+from mdpp_opt.batch.job import Job, Outcome, read_job, run_job
 from mdpp_opt.batch.progress_bar import ProgressBar
 from mdpp_opt.batch.records import COMPARE, Options, done_content, record_name
 from mdpp_opt.batch.run import _written
@@ -99,8 +99,14 @@ def job_for(path: Path, **options: object) -> Job:
     return Job(item, Options(**options))  # type: ignore[arg-type]
 
 
+def run_here(job: Job) -> Outcome:
+    """What the batch does for one input, in this process: read it, then run the job on it."""
+    prepared = read_job(job)
+    return prepared if isinstance(prepared, Outcome) else run_job(*prepared)
+
+
 def test_the_job_plans_as_solve_does_and_renders_the_plan_then_its_record():
-    outcome = run_job(job_for(PAPER, solver="held-karp", seed=3))
+    outcome = run_here(job_for(PAPER, solver="held-karp", seed=3))
     single = solve(load_instance(PAPER), solver="held-karp", seed=3)
     assert outcome.row.length == single.length
     assert outcome.row.status == single.status and outcome.row.solver == single.solver
@@ -115,7 +121,7 @@ def test_a_bad_input_is_a_row_with_the_message_mdpp_solve_prints(tmp_path, capsy
     bad.write_text('{"start": [0, 0], "tasks": [[1, "x"]]}')
     assert main(["solve", str(bad)]) == 2
     printed = capsys.readouterr().err.strip()
-    outcome = run_job(job_for(bad))
+    outcome = run_here(job_for(bad))
     assert outcome.row.status == ERROR and outcome.files == ()
     assert f"error: {outcome.row.error}" == printed
     assert type(outcome.error).__name__ == "InstanceError"
@@ -123,7 +129,7 @@ def test_a_bad_input_is_a_row_with_the_message_mdpp_solve_prints(tmp_path, capsy
 
 def test_the_message_names_the_input_as_given_not_as_the_worker_read_it(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    outcome = run_job(job_for(Path("nowhere.json")))
+    outcome = run_here(job_for(Path("nowhere.json")))
     assert outcome.row.error == "nowhere.json: no such file"
 
 
@@ -136,13 +142,13 @@ def test_an_unexpected_exception_is_an_internal_error_row(monkeypatch):
         raise RuntimeError("boom\nsecond line")
 
     monkeypatch.setattr(module, "solve", broken)
-    outcome = run_job(job_for(PAPER))
+    outcome = run_here(job_for(PAPER))
     assert outcome.row.status == ERROR
     assert outcome.row.error == "internal error: RuntimeError: boom second line"
 
 
 def test_plot_renders_the_figure_before_the_plan():
-    outcome = run_job(job_for(PAPER, plot="svg"))
+    outcome = run_here(job_for(PAPER, plot="svg"))
     assert [name for name, _ in outcome.files] == [
         "paper.svg",
         "paper.plan.json",
@@ -192,7 +198,7 @@ def test_a_row_reads_back_and_a_damaged_row_is_refused():
 def finish(job: Job, outdir: Path) -> Row:
     """Run a job here and write its files as the batch does."""
     outdir.mkdir(exist_ok=True)
-    row, _, _ = _written(outdir, job.item, run_job(job))
+    row, _, _ = _written(outdir, job.item, run_here(job), job.options.mode)
     return row
 
 
@@ -315,7 +321,7 @@ def test_the_profile_figure_renders_reproducibly():
 
 
 def test_the_compare_job_runs_every_solver_as_mdpp_compare_does():
-    outcome = run_job(job_for(PAPER, mode=COMPARE, time_limit=0.5))
+    outcome = run_here(job_for(PAPER, mode=COMPARE, time_limit=0.5))
     solvers = {row.solver: row for row in outcome.study}
     assert set(solvers) == {"enumerate", "held-karp", "cp-sat", "routing"}
     single = solve(load_instance(PAPER), solver="held-karp")

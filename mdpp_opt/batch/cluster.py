@@ -8,6 +8,9 @@ configured for batches of independent instances:
 - ``allowed-failures: 0``: a task whose worker dies is not tried again on another worker
   (Dask's default tries it three more times, killing three more workers for an instance that
   crashes), so it becomes one ``error`` row at the first death;
+- ``worker-saturation: 1.0``: a worker is sent no more tasks than it has threads (Dask's
+  default 1.1 rounds up to two tasks for a one-thread worker, the second waiting behind the
+  first);
 - the workers run :mod:`mdpp_opt.batch.worker_setup` at start (restarts too): they ignore
   Ctrl-C, which the batch handles, and import the job's modules while the cluster starts;
 - no dashboards, ports chosen by the system, everything on the loopback interface; Dask's
@@ -15,7 +18,9 @@ configured for batches of independent instances:
 
 ``--scheduler tcp://host:port`` connects to a cluster someone started (``dask scheduler`` and
 ``dask worker``, with mdpp-opt installed on every worker); its configuration is its own (see
-the README: ``allowed-failures`` there too is best set to 0).
+the README: ``allowed-failures`` there too is best set to 0). Its workers must run this
+mdpp-opt: those present at connect time are checked at once, those that join later before
+they are given an input (:mod:`mdpp_opt.batch.scheduling`).
 """
 
 from __future__ import annotations
@@ -26,7 +31,7 @@ import os
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 from mdpp_opt.batch.errors import ClusterError
@@ -45,7 +50,10 @@ WORKER_WAIT = 60.0
 CLOSE_TIMEOUT = 10.0
 """Seconds the local cluster may take to shut down."""
 
-LOCAL_CONFIG = {"distributed.scheduler.allowed-failures": 0}
+LOCAL_CONFIG = {
+    "distributed.scheduler.allowed-failures": 0,
+    "distributed.scheduler.worker-saturation": 1.0,
+}
 
 PRELOAD = "mdpp_opt.batch.worker_setup"
 
@@ -70,13 +78,17 @@ class Cluster:
     local: bool
     address: str
     cluster: object = None
+    notes: list[str] = field(default_factory=list)
+    """What the batch should tell about the cluster (workers it would not use)."""
 
-    def capacity(self) -> int:
-        """How many tasks can run at once: the cluster's worker threads (at least one)."""
+    def capacity(self) -> int | None:
+        """The cluster's worker threads now (``None`` when the scheduler does not answer)."""
+        if getattr(self.client, "status", None) != "running":
+            return None
         try:
-            return max(1, sum(self.client.nthreads().values()))
-        except Exception:  # a cluster in trouble: keep going one task at a time
-            return 1
+            return sum(self.client.nthreads(callback_timeout=CONNECT_TIMEOUT).values())
+        except Exception:
+            return None
 
     def processing_keys(self) -> set[str]:
         """The keys of the tasks the scheduler has given to a worker."""
@@ -97,13 +109,14 @@ class Cluster:
                 return worker
         return None
 
-    def restart_worker(self, worker: str) -> None:
-        """End one worker process of the batch's own local cluster; its nanny starts a new one.
+    def restart_worker(self, worker: str) -> bool:
+        """Restart one worker process (its nanny starts a new one); whether it was restarted.
 
         A task stuck in C code cannot be stopped, and a graceful restart waits seconds for it
-        to give way; the process is this one's child, so it is killed at once instead (its
-        task was cancelled before, so the death fails no other task). Without a local
-        cluster's nannies at hand, Dask is asked to restart the worker.
+        to give way. On the batch's own local cluster the process is this one's child, so it
+        is killed at once instead (its task was cancelled before, so the death fails no other
+        task). Otherwise Dask is asked to restart it through its nanny (a worker started
+        without one cannot be restarted).
         """
         import signal
 
@@ -113,9 +126,14 @@ class Cluster:
                 with contextlib.suppress(OSError, TypeError):
                     os.kill(process.pid, signal.SIGKILL)
                     self._wait_until_gone(worker)
-                    return
-        with contextlib.suppress(Exception):
-            self.client.restart_workers([worker], timeout=CLOSE_TIMEOUT, raise_for_error=False)
+                    return True
+        try:
+            result = self.client.restart_workers(
+                [worker], timeout=CLOSE_TIMEOUT, raise_for_error=False
+            )
+        except Exception:
+            return False
+        return isinstance(result, dict) and result.get(worker) == "OK"
 
     def _wait_until_gone(self, worker: str) -> None:
         """Until the scheduler has dropped ``worker`` (its nanny reports the death at once): a
@@ -161,10 +179,7 @@ def open_cluster(
     """
     from mdpp_opt.progress import stage
 
-    quiet = logging.getLogger("distributed")
-    level = quiet.level
-    if not verbose:
-        quiet.setLevel(logging.CRITICAL)
+    levels = {} if verbose else _silence_dask()
     try:
         if scheduler is None:
             count = workers or default_workers()
@@ -176,7 +191,46 @@ def open_cluster(
             with _existing_cluster(scheduler) as cluster:
                 yield cluster
     finally:
-        quiet.setLevel(level)
+        for name, level in levels.items():
+            logging.getLogger(name).setLevel(level)
+
+
+def _silence_dask() -> dict[str, int]:
+    """Silence Dask's loggers (its configuration gives some their own level, such as
+    ``distributed.client``'s reconnect errors); their former levels."""
+    names = ["distributed"] + [
+        name for name in logging.root.manager.loggerDict if name.startswith("distributed.")
+    ]
+    levels = {}
+    for name in names:
+        logger_ = logging.getLogger(name)
+        levels[name] = logger_.level
+        logger_.setLevel(logging.CRITICAL)
+    return levels
+
+
+def check_scheduler_address(address: str) -> None:
+    """Refuse an address no Dask client could connect to (a bad scheme), before any work.
+
+    Raises
+    ------
+    ClusterError
+        Naming the scheme and those Dask knows.
+    """
+    from distributed.comm import parse_address
+    from distributed.comm.registry import backends, get_backend
+
+    try:
+        scheme, location = parse_address(address)
+        get_backend(scheme)
+    except (ValueError, TypeError):
+        known = ", ".join(sorted(backends))
+        scheme = address.split("://", 1)[0] if "://" in address else address
+        raise ClusterError(
+            f"--scheduler {address!r}: unknown address scheme {scheme!r} (use one of {known})"
+        ) from None
+    if not location:
+        raise ClusterError(f"--scheduler {address!r}: no host to connect to") from None
 
 
 @contextmanager
@@ -214,6 +268,7 @@ def _local_cluster(workers: int, verbose: bool) -> Iterator[Cluster]:
 def _existing_cluster(address: str) -> Iterator[Cluster]:
     from distributed import Client
 
+    check_scheduler_address(address)
     try:
         client = Client(address, timeout=CONNECT_TIMEOUT, set_as_default=False)
     except (OSError, TimeoutError, ValueError) as exc:

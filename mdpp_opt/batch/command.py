@@ -37,6 +37,9 @@ EXIT_DISAGREE = 1
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
 
+STOP_SIGNALS = ("SIGINT", "SIGTERM", "SIGHUP")
+"""The signals that stop a batch as Ctrl-C does (those this system has)."""
+
 SHOWN_ERRORS = 10
 """Bad inputs named on stderr; the rest are counted (the summary has them all)."""
 
@@ -66,12 +69,12 @@ def run_batch_command(args: argparse.Namespace) -> int:
     )
     wall = args.wall_limit or DEFAULT_WALL + 2 * (args.time_limit or 0.0)
     began = time.monotonic()
-    report, aborted = _run(args, inputs, outdir, options, wall)
-    return _finish(args, report, time.monotonic() - began, aborted)
+    report, aborted, signum = _run(args, inputs, outdir, options, wall)
+    return _finish(args, report, time.monotonic() - began, aborted, signum)
 
 
 def _check_arguments(args: argparse.Namespace) -> Path:
-    """Refuse a bad command line before any work; create OUTDIR."""
+    """Refuse a bad command line before any work (nothing written); create OUTDIR."""
     if args.workers is not None and args.workers < 1:
         raise BatchUsageError(f"mdpp batch: --workers must be at least 1, got {args.workers}")
     if args.workers is not None and args.scheduler is not None:
@@ -81,6 +84,10 @@ def _check_arguments(args: argparse.Namespace) -> Path:
         )
     if args.compare and args.solver is not None:
         raise BatchUsageError("mdpp batch: --compare runs every solver; leave out --solver")
+    if args.scheduler is not None:
+        from mdpp_opt.batch.cluster import check_scheduler_address
+
+        check_scheduler_address(args.scheduler)
     outdir = Path(args.output)
     if outdir.exists() and not outdir.is_dir():
         raise BatchUsageError(f"mdpp batch: output folder {args.output!r} is a file")
@@ -99,8 +106,9 @@ def _run(
     outdir: Path,
     options: Options,
     wall: float,
-) -> tuple[BatchReport, bool]:
-    """The batch under its Ctrl-C handler: the report, and whether the shutdown was cut short."""
+) -> tuple[BatchReport, bool, int | None]:
+    """The batch under its signal handler: the report, whether the shutdown was cut short,
+    and the signal that stopped it."""
     from mdpp_opt.batch.cluster import open_cluster
     from mdpp_opt.batch.progress_bar import ProgressBar
     from mdpp_opt.batch.run import run_batch
@@ -111,7 +119,7 @@ def _run(
     progress = ProgressBar(len(inputs), sys.stderr if shown else None)
     stop = StopFlag()
     kept: list[BatchReport] = []
-    with _ctrl_c(stop, kept):
+    with _stop_signals(stop, kept):
         try:
             report = run_batch(
                 inputs,
@@ -127,34 +135,42 @@ def _run(
         except KeyboardInterrupt:
             if not kept:  # before the summary: nothing to keep (main() says so)
                 raise
-            return kept[0], True
+            return kept[0], True, stop.signal
         finally:
             progress.close()
-    return report, False
+    return report, False, stop.signal
 
 
 @contextmanager
-def _ctrl_c(stop: StopFlag, kept: list[BatchReport]) -> Iterator[None]:
-    """The batch's SIGINT handler (see the module docstring)."""
+def _stop_signals(stop: StopFlag, kept: list[BatchReport]) -> Iterator[None]:
+    """The batch's handler of Ctrl-C, SIGTERM and SIGHUP (see the module docstring)."""
     presses = 0
 
     def handler(signum: int, frame: object) -> None:
         nonlocal presses
         presses += 1
         if presses == 1:
+            stop.signal = signum
             stop.set()
         elif kept:  # the summary is written: the shutdown may be cut short
             raise KeyboardInterrupt
 
+    previous: dict[int, object] = {}
     try:
-        previous = signal.signal(signal.SIGINT, handler)
+        for name in STOP_SIGNALS:
+            number = getattr(signal, name, None)
+            if number is not None:
+                previous[number] = signal.signal(number, handler)
     except ValueError:  # not the main thread: leave signals alone
+        for number, old in previous.items():
+            signal.signal(number, old)  # type: ignore[arg-type]
         yield
         return
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, previous)
+        for number, old in previous.items():
+            signal.signal(number, old)  # type: ignore[arg-type]
 
 
 def _naming(file: str, message: str) -> str:
@@ -163,8 +179,16 @@ def _naming(file: str, message: str) -> str:
     return message if message.startswith((f"{file}:", f"{file} ")) else f"{file}: {message}"
 
 
-def _finish(args: argparse.Namespace, report: BatchReport, seconds: float, aborted: bool) -> int:
+def _finish(
+    args: argparse.Namespace,
+    report: BatchReport,
+    seconds: float,
+    aborted: bool,
+    signum: int | None = None,
+) -> int:
     """Print the outcome; the exit code."""
+    for note in report.notes:
+        print(f"warning: {note}", file=sys.stderr)
     planned = sum(1 for row in report.rows if row.planned)
     total = len(report.rows)
     bad = report.bad
@@ -197,6 +221,8 @@ def _finish(args: argparse.Namespace, report: BatchReport, seconds: float, abort
         )
         if aborted:
             print("interrupted: the workers' shutdown was cut short", file=sys.stderr)
+        if signum is not None and signum != signal.SIGINT:
+            return 128 + signum
         return EXIT_INTERRUPTED
     if not args.quiet:
         print(line)

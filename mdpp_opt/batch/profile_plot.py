@@ -49,7 +49,8 @@ def render_profile(rows: Sequence[StudyRow], file_format: str) -> bytes:
     ax.set_ylabel("share of instances")
     ax.set_title(f"Performance profile ({len(ratios(rows))} instances)")
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="lower right")
+    if curves:  # no solver ran anywhere: no curve, and so no legend to draw
+        ax.legend(loc="lower right")
     buffer = io.BytesIO()
     metadata = {"Date": None} if file_format == "svg" else {"Software": "mdpp-opt"}
     with matplotlib.rc_context({"svg.hashsalt": "mdpp-opt"}):

@@ -6,7 +6,8 @@ it was written. It holds:
 
 - ``instance``: the SHA-256 of the instance file's bytes, and ``files``: the SHA-256 of every
   other file the instance read (a map's YAML and image), by their path relative to the
-  instance file's folder (as the instance names them);
+  instance file's folder (as the instance names them): the bytes the batch read and sent to
+  the worker, hashed before planning, so a file edited while it was planned is planned again;
 - ``options``: what else decides the plan: the solver, the time limit, the seed (and whether
   a figure was drawn, in which format);
 - ``outputs``: the SHA-256 of each file written for the input (plan, figure);
@@ -33,7 +34,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from mdpp_opt.instance import Instance
+    from mdpp_opt.readers.from_bytes import InstanceFiles
 
 RECORD_FORMAT = "mdpp-batch-record"
 RECORD_VERSION = 1
@@ -91,16 +92,25 @@ def file_digest(path: str | os.PathLike[str]) -> str | None:
     return sha.hexdigest()
 
 
-def read_files(instance: Instance) -> list[str]:
-    """The files besides the instance file that reading ``instance`` used: a map's YAML and
-    image (the reader keeps both joined to the folder of the file that names them)."""
-    grid = instance.grid
-    return [] if grid is None else [grid.source, grid.image]
+def input_identity(files: InstanceFiles) -> dict[str, Any]:
+    """The record's ``instance`` and ``files`` entries for the bytes that were read and planned
+    (hashed before planning, so a file changed meanwhile does not pass for the planned one).
+
+    The named files go by their path relative to the instance file's folder, as the instance
+    names them; one that could not be read has ``None``.
+    """
+    folder = os.path.dirname(os.path.abspath(files.path))
+    return {
+        "instance": digest(files.data),
+        "files": {
+            _relative(path, folder): None if isinstance(content, Exception) else digest(content)
+            for path, content in files.files.items()
+        },
+    }
 
 
 def make_record(
-    instance_file: str,
-    instance: Instance,
+    identity: Mapping[str, Any],
     options: Options,
     outputs: Sequence[tuple[str, bytes | str]],
     content: Mapping[str, Any],
@@ -109,10 +119,8 @@ def make_record(
 
     Parameters
     ----------
-    instance_file
-        The instance file as the worker read it.
-    instance
-        What it read (for the map files it names).
+    identity
+        :func:`input_identity` of what was planned.
     options
         The batch's options.
     outputs
@@ -120,19 +128,30 @@ def make_record(
     content
         ``{"row": ...}`` or ``{"rows": ...}``: what the summary shows for the input.
     """
-    folder = os.path.dirname(os.path.abspath(instance_file))
-    files = {_relative(path, folder): file_digest(path) for path in read_files(instance)}
     record = {
         "format": RECORD_FORMAT,
         "version": RECORD_VERSION,
         "mdpp_opt": installed_version(),
-        "instance": file_digest(instance_file),
-        "files": files,
+        "instance": identity["instance"],
+        "files": dict(identity["files"]),
         "options": options.identity(),
         "outputs": {name: digest(data) for name, data in outputs},
         **content,
     }
     return json.dumps(record, indent=2) + "\n"
+
+
+def recorded_outputs(outdir: str | os.PathLike[str], stem: str, mode: str) -> list[str]:
+    """The names of the files an existing record in ``outdir`` lists as the input's outputs
+    (none when there is no readable record)."""
+    try:
+        record = json.loads((Path(outdir) / record_name(stem, mode)).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return []
+    outputs = record.get("outputs") if isinstance(record, dict) else None
+    if not isinstance(outputs, dict):
+        return []
+    return [name for name in outputs if isinstance(name, str) and Path(name).name == name]
 
 
 def done_content(

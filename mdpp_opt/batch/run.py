@@ -5,11 +5,17 @@ The files of an input are written by the client the moment its outcome arrives, 
 none (:func:`~mdpp_opt.writers.outputs.write_all`: temporary files, then renames; the
 ``--resume`` record last), so a finished plan is on disk even if the batch is stopped right
 after. ``summary.csv`` is written once, atomically, when the batch ends, however it ends (all
-done, or Ctrl-C); a stopped batch lists its unfinished inputs as ``interrupted``.
+done, Ctrl-C or another stop signal, a cluster that went away); a stopped batch lists its
+unfinished inputs as ``interrupted``.
+
+An input that fails leaves nothing of an earlier run in OUTDIR: its old record goes first
+(so it can never pass for done), then the plan and figure of that run, so no plan lies beside
+an error row.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 from collections.abc import Callable, Sequence
 from contextlib import AbstractContextManager
@@ -20,7 +26,7 @@ from mdpp_opt.batch.cluster import Cluster
 from mdpp_opt.batch.inputs import BatchInput
 from mdpp_opt.batch.job import Job, Outcome
 from mdpp_opt.batch.progress_bar import ProgressBar
-from mdpp_opt.batch.records import COMPARE, Options, done_content
+from mdpp_opt.batch.records import COMPARE, Options, done_content, record_name, recorded_outputs
 from mdpp_opt.batch.scheduling import StopFlag, run_jobs
 from mdpp_opt.batch.study import (
     CSV_FILE,
@@ -55,6 +61,8 @@ class BatchReport:
         ``--compare``: ``(instance, what)`` for solvers contradicting each other.
     workers
         The worker threads of the cluster it ran on (``None``: nothing needed to run).
+    notes
+        What the batch has to say about the cluster (workers it did not use, and why).
     """
 
     rows: list[Row]
@@ -64,6 +72,7 @@ class BatchReport:
     study: list[StudyRow] = field(default_factory=list)
     disagreements: list[tuple[str, str]] = field(default_factory=list)
     workers: int | None = None
+    notes: list[str] = field(default_factory=list)
 
     @property
     def bad(self) -> list[Row]:
@@ -132,10 +141,12 @@ def run_batch(
 
     def finished(k: int, outcome: Outcome) -> None:
         i = to_run[k]
-        rows[i], studies[i], problems[i] = _written(outdir, inputs[i], outcome)
+        rows[i], studies[i], problems[i] = _written(outdir, inputs[i], outcome, options.mode)
         progress.finish(rows[i].planned)
 
-    def conclude(unfinished: Sequence[int], workers: int | None = None) -> BatchReport:
+    def conclude(
+        unfinished: Sequence[int], workers: int | None = None, notes: Sequence[str] = ()
+    ) -> BatchReport:
         """Mark what did not run, write the summary (or the study): the batch's last word."""
         for k in unfinished:
             item = inputs[to_run[k]]
@@ -144,12 +155,16 @@ def run_batch(
         progress.close()
         complete = [row for row in rows if row is not None]
         report = BatchReport(
-            complete, skipped=skipped, interrupted=bool(unfinished), workers=workers
+            complete,
+            skipped=skipped,
+            interrupted=bool(unfinished),
+            workers=workers,
+            notes=list(notes),
         )
         if options.mode == COMPARE:
             report.study = [row for rows_of in studies for row in rows_of]
             report.disagreements = [
-                (complete[i].instance, what) for i in range(len(inputs)) for what in problems[i]
+                (inputs[i].stem, what) for i in range(len(inputs)) for what in problems[i]
             ]
             report.written = _write_study(outdir, report.study, options.plot or "png")
         else:
@@ -166,7 +181,7 @@ def run_batch(
         unfinished = run_jobs(
             cluster, jobs, finished, wall_limit=wall_limit, on_tick=progress.tick, stop=stop
         )
-        return conclude(unfinished, cluster.capacity())
+        return conclude(unfinished, cluster.capacity(), cluster.notes)
 
 
 def _recorded(
@@ -186,23 +201,41 @@ def _recorded(
 
 
 def _written(
-    outdir: str | os.PathLike[str], item: BatchInput, outcome: Outcome
+    outdir: str | os.PathLike[str], item: BatchInput, outcome: Outcome, mode: str
 ) -> tuple[Row, list[StudyRow], list[str]]:
     """Write an outcome's files; its rows (an error row if the files cannot be written)."""
     from mdpp_opt.writers.outputs import write_all
 
+    if not outcome.row.planned:
+        _remove_earlier(outdir, item.stem, mode)
     try:
         write_all([(Path(outdir) / name, data) for name, data in outcome.files])
     except MdppError as exc:
         message = str(exc)
+        _remove_earlier(outdir, item.stem, mode)
         return (
             failed_row(outcome.row.instance, item.shown, message),
-            [error_row(outcome.row.instance, message)],
+            [error_row(item.stem, message)],
             [],
         )
     if outcome.error is not None:
-        return outcome.row, [error_row(outcome.row.instance, str(outcome.row.error))], []
+        return outcome.row, [error_row(item.stem, str(outcome.row.error))], []
     return outcome.row, list(outcome.study), list(outcome.disagreements)
+
+
+def _remove_earlier(outdir: str | os.PathLike[str], stem: str, mode: str) -> None:
+    """Remove an earlier run's files of the input ``stem``: its record first, then what the
+    record lists and the names its plan and figures take."""
+    from mdpp_opt.batch.job import PLAN_SUFFIX
+
+    folder = Path(outdir)
+    record = record_name(stem, mode)
+    names = recorded_outputs(outdir, stem, mode)
+    if mode != COMPARE:
+        names += [f"{stem}{PLAN_SUFFIX}", f"{stem}.png", f"{stem}.svg"]
+    for name in [record, *dict.fromkeys(names)]:
+        with contextlib.suppress(OSError):
+            (folder / name).unlink()
 
 
 def _write_study(

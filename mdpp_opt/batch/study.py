@@ -174,6 +174,8 @@ def study_markdown(rows: Sequence[StudyRow]) -> str:
     """``compare.md``: the lengths per instance and solver, then one line per solver."""
     solvers = solvers_of(rows)
     table = ratios(rows)
+    if not solvers:  # every instance bad or interrupted: no table of lengths to draw
+        return _without_solvers(rows)
     lines = [
         "| instance | " + " | ".join(solvers) + " |",
         "|---|" + "---:|" * len(solvers),
@@ -227,9 +229,18 @@ def _length_cell(row: StudyRow | None, ratio: float | None) -> str:
     return f"**{text}**" if ratio == 1.0 else text
 
 
+def _without_solvers(rows: Sequence[StudyRow]) -> str:
+    """``compare.md`` when no solver ran on any instance: one line per instance saying why."""
+    lines = ["No solver ran: no instance could be compared.", ""]
+    lines += ["| instance | status | note |", "|---|---|---|"]
+    for row in rows:
+        lines.append(f"| {_cell(row.instance)} | {_cell(row.status)} | {_cell(row.note)} |")
+    return "\n".join(lines) + "\n"
+
+
 def _cell(text: str) -> str:
     """Text safe inside a Markdown table cell."""
-    return text.replace("|", "\\|")
+    return " ".join(text.split()).replace("|", "\\|")
 
 
 __all__ = [

@@ -4,12 +4,29 @@ from __future__ import annotations
 
 import os
 import stat
+from collections.abc import Mapping
+from contextvars import ContextVar
 from pathlib import Path
 
 from mdpp_opt.errors import InstanceError
 from mdpp_opt.instance import Instance
 
 MAX_FILE_BYTES = 256 * 1024 * 1024
+
+GIVEN_FILES: ContextVar[Mapping[str, bytes | Exception] | None] = ContextVar(
+    "mdpp_given_files", default=None
+)
+"""Files to read from memory instead of the disk, by normalised path: their bytes, or the
+exception reading them raised where they were read (:mod:`mdpp_opt.readers.from_bytes` sets it;
+a path not in it does not exist)."""
+
+
+class NotARegularFileError(OSError):
+    """The path names a FIFO, a device or a socket (never read: it could block or never end)."""
+
+
+class FileTooLargeError(OSError):
+    """The file is larger than the reader's limit."""
 
 
 def load_instance(path: str | os.PathLike[str], check: bool = True) -> Instance:
@@ -119,29 +136,61 @@ def _read_bytes(
     shown = label or _display(file)
     too_large = f"{shown} is larger than {_size(limit)}"
     try:
-        info = file.stat()
-        if stat.S_ISDIR(info.st_mode):
-            raise InstanceError(f"{shown} is a directory, not {what}", "file")
-        if not stat.S_ISREG(info.st_mode):
-            raise InstanceError(f"{shown} is not a regular file", "file")
-        if info.st_size > limit:
-            raise InstanceError(too_large, "file")
-        with file.open("rb") as stream:
-            data = stream.read(limit + 1)
+        data = fetch_bytes(file, limit)
     except FileNotFoundError:
         raise InstanceError(missing or f"{shown}: no such file", "file") from None
     except PermissionError:
         raise InstanceError(f"{shown}: permission denied", "file") from None
     except IsADirectoryError:
         raise InstanceError(f"{shown} is a directory, not {what}", "file") from None
+    except NotARegularFileError:
+        raise InstanceError(f"{shown} is not a regular file", "file") from None
+    except FileTooLargeError:
+        raise InstanceError(too_large, "file") from None
     except ValueError:  # e.g. an embedded NUL byte in the name
         prefix = f"{label}: " if label else ""
         raise InstanceError(f"{prefix}{str(file)!r} is not a valid file name", "file") from None
     except OSError as exc:
         raise InstanceError(f"{shown}: cannot read ({exc.strerror or exc})", "file") from None
-    if len(data) > limit:
-        raise InstanceError(too_large, "file")
     return data
+
+
+def fetch_bytes(file: Path, limit: int = MAX_FILE_BYTES) -> bytes:
+    """The bytes of a regular file of at most ``limit`` bytes, or the exception that says why
+    not (:class:`FileNotFoundError`, :class:`PermissionError`, :class:`IsADirectoryError`,
+    :class:`NotARegularFileError`, :class:`FileTooLargeError`, another :class:`OSError`, or
+    :class:`ValueError` for a name the system refuses).
+
+    Within :func:`~mdpp_opt.readers.from_bytes.instance_from_bytes` the file comes from
+    :data:`GIVEN_FILES` instead, with the same outcome it had where it was read.
+    """
+    given = GIVEN_FILES.get()
+    if given is not None:
+        content = given.get(given_key(file))
+        if content is None:
+            raise FileNotFoundError(2, "No such file or directory", str(file))
+        if isinstance(content, Exception):
+            raise content
+        if len(content) > limit:
+            raise FileTooLargeError(str(file))
+        return content
+    info = file.stat()
+    if stat.S_ISDIR(info.st_mode):
+        raise IsADirectoryError(21, "Is a directory", str(file))
+    if not stat.S_ISREG(info.st_mode):
+        raise NotARegularFileError(str(file))
+    if info.st_size > limit:
+        raise FileTooLargeError(str(file))
+    with file.open("rb") as stream:
+        data = stream.read(limit + 1)
+    if len(data) > limit:
+        raise FileTooLargeError(str(file))
+    return data
+
+
+def given_key(file: str | os.PathLike[str]) -> str:
+    """How :data:`GIVEN_FILES` names a file: its path as the reader forms it, normalised."""
+    return os.path.normpath(os.fspath(file))
 
 
 def _size(limit: int) -> str:

@@ -116,9 +116,13 @@ def parse_map(value: Any, base: Path | None) -> OccupancyGrid:
     # Imported here: Pillow and PyYAML load only for instances that name a map.
     from mdpp_opt.readers.rosmap import read_map
 
+    return read_map(map_yaml_path(value, base), shown=value)
+
+
+def map_yaml_path(value: str, base: Path | None) -> Path:
+    """Where an instance's ``map`` value points: absolute as given, else in ``base``."""
     given = Path(value)
-    path = given if given.is_absolute() or base is None else base / given
-    return read_map(path, shown=value)
+    return given if given.is_absolute() or base is None else base / given
 
 
 def parse_unknown(value: Any, has_map: bool) -> bool:
