@@ -254,7 +254,7 @@ def test_the_record_holds_the_bytes_that_were_planned_not_the_file_afterwards(pr
     assert record["instance"] == hashlib.sha256(planned).hexdigest()
     stamp = (tmp_path / "out" / "site.batch.json").stat().st_mtime_ns
     resumed = ["batch", str(site), "-o", str(tmp_path / "out"), "--scheduler", address, "-q"]
-    assert main([*resumed, "--solver", "held-karp", "--resume"]) == 0
+    assert main([*resumed, "--solver", "routing", "--time-limit", "6", "--resume"]) == 0
     assert (tmp_path / "out" / "site.batch.json").stat().st_mtime_ns != stamp
 
 
@@ -263,11 +263,12 @@ def test_the_record_holds_the_bytes_that_were_planned_not_the_file_afterwards(pr
 
 def test_compare_keeps_inputs_of_one_instance_name_apart(processes, tmp_path):
     address, _ = cluster_of(processes)
-    files = [
-        write_instance(tmp_path / side / "shift.json", tasks=6, seed=k)
-        for k, side in enumerate(("north", "south"))
-    ]
-    assert load_instance(files[0]).name == load_instance(files[1]).name
+    files = []
+    for k, side in enumerate(("north", "south")):
+        document = json.loads(write_instance(tmp_path / side / "shift.json", 6, k).read_text())
+        files.append(tmp_path / side / "shift.json")
+        files[-1].write_text(json.dumps({**document, "name": "shift"}))
+    assert load_instance(files[0]).name == load_instance(files[1]).name == "shift"
     out = tmp_path / "study"
     argv = ["batch", *map(str, files), "-o", str(out), "--compare", "--time-limit", "1"]
     assert main([*argv, "--scheduler", address, "-q"]) == 0
@@ -356,7 +357,7 @@ def test_a_bad_scheduler_scheme_is_one_line_and_exit_2_at_once(tmp_path):
 def hidden(folder: Path, cwd: Path, argv: list[str]) -> list[str]:
     """``argv`` run in ``cwd`` where ``folder`` is an empty file system (a mount namespace of
     its own, as an unprivileged user may have one)."""
-    script = 'mount -t tmpfs tmpfs "$0" && cd "$1" && shift 2 && exec "$@"'
+    script = 'mount -t tmpfs tmpfs "$0" && cd "$1" && shift && exec "$@"'
     namespace = ["unshare", "--user", "--map-root-user", "--mount"]
     return [*namespace, "sh", "-c", script, str(folder), str(cwd), *argv]
 
@@ -433,8 +434,10 @@ def test_each_map_is_placed_on_the_cluster_once_per_batch(tmp_path, monkeypatch)
 
 def test_a_one_thread_worker_never_holds_two_tasks_after_a_wall_limit_restart(tmp_path):
     slow = slow_instance(tmp_path / "slow.json")
-    quick = [write_instance(tmp_path / f"q{k}.json", tasks=40, seed=k) for k in range(4)]
-    options = Options(solver="routing", time_limit=2.0)
+    # Each quick input takes about a second; the slow one is given up after 10 s, when inputs
+    # are still waiting: they go to the worker left while the other one restarts.
+    quick = [write_instance(tmp_path / f"q{k}.json", tasks=17, seed=k) for k in range(12)]
+    options = Options(solver="held-karp")
     jobs = [Job(item, options) for item in expand_inputs([str(slow), *map(str, quick)])]
     outcomes = {}
     most: dict[str, int] = {}
@@ -451,12 +454,14 @@ def test_a_one_thread_worker_never_holds_two_tasks_after_a_wall_limit_restart(tm
         sampler = threading.Thread(target=sample)
         sampler.start()
         try:
-            run_jobs(cluster, jobs, outcomes.__setitem__, wall_limit=3.5)
+            run_jobs(cluster, jobs, outcomes.__setitem__, wall_limit=10.0)
         finally:
             done.set()
             sampler.join()
     assert "wall limit" in str(outcomes[0].row.error)
-    assert [outcomes[k].row.status for k in range(1, 5)] == ["feasible"] * 4, outcomes
+    assert all(outcomes[k].row.planned for k in range(1, 13)), [
+        o.row.error for o in outcomes.values()
+    ]
     assert max(most.values()) == 1, most
 
 
@@ -470,7 +475,7 @@ def test_an_input_failing_on_a_rerun_leaves_no_plan_of_the_earlier_run(processes
     assert (out / "site.plan.json").exists() and (out / "site.svg").exists()
     site.write_text('{"start": [0, 0], "tasks": [[1, "x"]]}')
     assert main([*argv, "--solver", "held-karp", "--plot", "svg", "--resume"]) == 2
-    rows = {row["instance"]: row for row in summary(out)}
+    rows = {Path(row["file"]).stem: row for row in summary(out)}
     assert rows["site"]["status"] == "error" and rows["other"]["status"] == "optimal"
     assert sorted(os.listdir(out)) == sorted(
         ["other.batch.json", "other.plan.json", "other.svg", "summary.csv"]
