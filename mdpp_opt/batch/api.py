@@ -43,8 +43,9 @@ def solve_many(
     Parameters
     ----------
     instances
-        Instance files (read by the workers: give paths they can read) or
-        :class:`~mdpp_opt.instance.Instance` objects (sent to the workers).
+        Instance files (read here, with the map files they name, and sent to the workers as
+        bytes: the workers need no access to them) or :class:`~mdpp_opt.instance.Instance`
+        objects (sent to the workers).
     solver, time_limit, seed
         As for :func:`mdpp_opt.solve`, the same for every instance.
     client
@@ -53,8 +54,8 @@ def solve_many(
     workers
         Worker processes of that local cluster (default: the machine's cores).
     wall_limit
-        Seconds an instance may take in all before it is given up (its worker is restarted
-        when the cluster is the local one); ``None``: no limit.
+        Seconds an instance may run on its worker before it is given up (its worker is
+        restarted, on a client's cluster through its nanny); ``None``: no limit.
     errors
         ``"raise"``: raise the error of the first bad instance (in input order) once all ran;
         ``"return"``: return it in that instance's place.
