@@ -4,13 +4,16 @@ Each worker runs :func:`mdpp_opt.compare.compare` on its instance (what ``mdpp c
 runs); this module turns the rows of all instances into the study's files in OUTDIR:
 
 - ``compare.csv``: long format, one line per instance and solver:
-  ``instance,solver,length,status,bound,seconds,note`` (``bound``: the solver's own proven
+  ``instance,solver,length,status,bound,seconds,note`` (``instance``: the input's stem, the
+  name of its files in OUTDIR, so two inputs holding instances of one name stay apart, as
+  their summary rows do; ``bound``: the solver's own proven
   lower bound; ``status`` ``optimal``, ``feasible``, ``skipped`` (the solver refuses the size;
   ``note`` says why) or ``error`` (a bad instance: one line with an empty ``solver`` and the
   message in ``note``));
 - ``compare.md``: a Markdown table of the lengths (instances down, solvers across), then one
   line per solver: on how many instances it ran, found the best length, came within 1% of it,
-  the geometric mean of its ratio to the best and its total time;
+  the geometric mean of its ratio to the best and its total time (when no solver ran at all,
+  a table of the instances and why instead);
 - ``profile.png`` (or ``.svg`` with ``--plot svg``): the performance profile.
 
 Notes
