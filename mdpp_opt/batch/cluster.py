@@ -90,25 +90,6 @@ class Cluster:
         except Exception:
             return None
 
-    def processing_keys(self) -> set[str]:
-        """The keys of the tasks the scheduler has given to a worker."""
-        try:
-            processing = self.client.processing()
-        except Exception:
-            return set()
-        return {key for keys in processing.values() for key in keys}
-
-    def worker_of(self, key: str) -> str | None:
-        """The address of the worker running the task ``key``, if any."""
-        try:
-            processing = self.client.processing()
-        except Exception:
-            return None
-        for worker, keys in processing.items():
-            if key in keys:
-                return worker
-        return None
-
     def restart_worker(self, worker: str) -> bool:
         """Restart one worker process (its nanny starts a new one); whether it was restarted.
 
