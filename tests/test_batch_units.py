@@ -34,6 +34,7 @@ from mdpp_opt.batch.study import (
 )
 from mdpp_opt.batch.summary import COLUMNS, ERROR, Row, summary_csv
 from mdpp_opt.cli import main
+from mdpp_opt.errors import InstanceError
 from mdpp_opt.generate import generate_instance
 from mdpp_opt.writers.instance_json import instance_to_json
 
@@ -437,3 +438,47 @@ def test_no_command_but_a_batch_run_imports_dask(tmp_path, argv):
     )
     code, loaded = json.loads(done.stdout.strip().splitlines()[-1])
     assert code == 0 and loaded == [], done.stderr
+
+
+# --- instances read here and built from their bytes elsewhere ------------------------------
+
+
+@pytest.mark.parametrize(
+    "name", ["paper.json", "paper.geojson", "turtlebot3-world.json", "aws-small-warehouse.json"]
+)
+def test_an_instance_from_its_bytes_is_the_instance_load_instance_reads(name):
+    from mdpp_opt.readers.from_bytes import instance_from_bytes, read_instance_files
+
+    path = ROOT / "instances" / name
+    files = read_instance_files(path)
+    built = instance_from_bytes(files.path, files.data, files.files)
+    read = load_instance(path)
+    assert (built.name, built.tasks, built.obstacles, built.start) == (
+        read.name,
+        read.tasks,
+        read.obstacles,
+        read.start,
+    )
+    if read.grid is not None:
+        assert len(files.files) == 2  # the YAML and its image, nothing else
+        assert (built.grid.state == read.grid.state).all()
+        assert (built.grid.source, built.grid.image) == (read.grid.source, read.grid.image)
+
+
+def test_a_map_that_cannot_be_read_here_fails_there_with_the_message_of_mdpp_solve(tmp_path):
+    from mdpp_opt.readers.from_bytes import instance_from_bytes, read_instance_files
+
+    maps = tmp_path / "maps" / "turtlebot3_world"
+    shutil.copytree(ROOT / "instances" / "maps" / "turtlebot3_world", maps)
+    instance = tmp_path / "round.json"
+    instance.write_text(TURTLEBOT.read_text())
+    for broken in (maps / "map.pgm", maps / "map.yaml"):
+        content = broken.read_bytes()
+        broken.unlink()
+        with pytest.raises(InstanceError) as local:
+            load_instance(instance)
+        files = read_instance_files(instance)
+        broken.write_bytes(content)  # back where it was: the bytes alone must fail alike
+        with pytest.raises(InstanceError) as sent:
+            instance_from_bytes(files.path, files.data, files.files)
+        assert str(sent.value) == str(local.value)
