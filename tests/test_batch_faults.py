@@ -405,9 +405,14 @@ def test_workers_need_no_access_to_the_inputs_or_their_maps(processes, tmp_path)
         assert plan["length"] == single.length and plan["order"] == list(single.order)
 
 
-def test_each_map_is_placed_on_the_cluster_once_per_batch(tmp_path, monkeypatch):
+@pytest.mark.parametrize("inline", [1 << 20, 0], ids=["small-instances", "large-instances"])
+def test_each_map_is_placed_on_the_cluster_once_per_batch(tmp_path, monkeypatch, inline):
+    from mdpp_opt.batch import scheduling
+
+    monkeypatch.setattr(scheduling, "INLINE_LIMIT", inline)  # 0: every instance is "large"
     site = tmp_path / "site"
-    shutil.copytree(TURTLEBOT_MAP, site / "maps" / "turtlebot3_world")
+    maps = site / "maps" / "turtlebot3_world"
+    shutil.copytree(TURTLEBOT_MAP, maps)
     document = json.loads(TURTLEBOT.read_text())
     for k in range(4):
         document["tasks"] = document["tasks"][: 3 + k]
@@ -424,9 +429,13 @@ def test_each_map_is_placed_on_the_cluster_once_per_batch(tmp_path, monkeypatch)
 
         monkeypatch.setattr(cluster.client, "scatter", counted)
         run_jobs(cluster, jobs, outcomes.__setitem__)
-    assert [outcomes[k].row.status for k in range(4)] == ["optimal"] * 4
-    sizes = sorted(p.stat().st_size for p in (site / "maps" / "turtlebot3_world").iterdir())
-    assert sorted(placed) == [s for s in sizes if s in placed] and len(placed) == 2
+    for k in range(4):
+        single = solve(load_instance(site / f"round-{k}.json"), solver="held-karp")
+        assert outcomes[k].row.length == single.length
+    expected = [(maps / "map.yaml").stat().st_size, (maps / "map.pgm").stat().st_size]
+    if not inline:  # and each instance file beside its task
+        expected += [(site / f"round-{k}.json").stat().st_size for k in range(4)]
+    assert sorted(placed) == sorted(expected)
 
 
 # --- the "Also" sentence ------------------------------------------------------------------

@@ -215,14 +215,17 @@ def _announce_start() -> None:
 
 
 def _load(job: Job, shared: Mapping[str, bytes]) -> Instance:
-    """The instance from the bytes the batch sent (the disk only for a job without them)."""
-    if job.data is None:
+    """The instance from the bytes the batch sent (with the job, or placed beside it when
+    large); the disk only for a job without them."""
+    data = job.data if job.data is not None else shared.get(job.item.path)
+    if data is None:
         from mdpp_opt.readers import load_instance
 
         return load_instance(job.item.path)
     from mdpp_opt.readers.from_bytes import instance_from_bytes
 
-    return instance_from_bytes(job.item.path, job.data, {**job.files, **shared})
+    named = {path: content for path, content in shared.items() if path != job.item.path}
+    return instance_from_bytes(job.item.path, data, {**job.files, **named})
 
 
 def _solve(job: Job, instance: Instance, began: float) -> Outcome:

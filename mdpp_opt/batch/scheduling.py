@@ -54,7 +54,7 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 from mdpp_opt.batch import cluster as cluster_module
@@ -75,6 +75,9 @@ PROBE_TIMEOUT = 5.0
 
 SCHEDULER_WAIT = 10.0
 """Seconds without an answer from the scheduler after which the batch ends."""
+
+INLINE_LIMIT = 1 << 20
+"""Instance files up to this size (bytes) travel inside their task; larger ones beside it."""
 
 RESENDS = 3
 """How often one input is sent again (its shared files lost, its worker restarted for another
@@ -325,7 +328,9 @@ class _Watch:
         except Exception:
             return  # asked again at the next look
         for worker in new:
-            version = theirs.get(worker, ours)
+            if worker not in theirs:  # gone meanwhile, or not answering yet: asked again
+                continue
+            version = theirs[worker]
             if isinstance(version, BaseException) or version != ours:
                 what = (
                     "cannot run mdpp-opt"
@@ -392,7 +397,12 @@ class _SharedFiles:
         if isinstance(prepared, Outcome):
             return prepared
         ready, shared = prepared
-        return ready, {path: self._placed(path, data) for path, data in shared.items()}
+        placed = {path: self._placed(path, data) for path, data in shared.items()}
+        if ready.data is not None and len(ready.data) > INLINE_LIMIT:
+            # Placed beside the task rather than in it (Dask warns of large tasks).
+            placed[ready.item.path] = self.client.scatter(ready.data, hash=False)
+            ready = replace(ready, data=None)
+        return ready, placed
 
     def _placed(self, path: str, content: bytes) -> Any:
         future = self.futures.get(path)
