@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import reprlib
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -83,6 +84,20 @@ JSON_TYPES = {
 }
 
 
+def _bounded_repr() -> reprlib.Repr:
+    """A repr that shows a few items per level, a few levels deep, and cuts long strings: the
+    cost of rendering stays small for any value (a ``repr`` walks all of it)."""
+    shown = reprlib.Repr()
+    shown.maxlevel = 3
+    shown.maxlist = shown.maxtuple = shown.maxdict = shown.maxset = 6
+    shown.maxstring = shown.maxother = 40
+    shown.maxlong = 40
+    return shown
+
+
+BOUNDED_REPR = _bounded_repr()
+
+
 def json_type(value: Any) -> str:
     """What ``value`` is called in JSON (``an array``, ``null``...), for error messages."""
     return JSON_TYPES.get(type(value).__name__, type(value).__name__)
@@ -97,7 +112,7 @@ UNKNOWN_CHOICES = {"blocked": False, "free": True}
 """``unknown`` values of an instance: whether the map's unknown cells count as free."""
 
 
-def parse_map(value: Any, base: Path | None) -> OccupancyGrid:
+def parse_map(value: Any, base: Path | None, map_yaw: Any = None) -> OccupancyGrid:
     """The occupancy grid an instance's ``map`` names, read relative to ``base``.
 
     Parameters
@@ -106,7 +121,11 @@ def parse_map(value: Any, base: Path | None) -> OccupancyGrid:
         The ``map`` value: a path to a map_server YAML file.
     base
         The instance file's folder (``None``: the current directory); absolute paths stay.
+    map_yaw
+        The instance's ``map_yaw`` (:func:`parse_map_yaw`): ``None`` or ``"ignore"`` (the
+        yaw is dropped as Nav2 drops it), or ``"rotate"``.
     """
+    yaw = parse_map_yaw(map_yaw, True)
     if not isinstance(value, str):
         raise InstanceError(
             f"map must be the path of a map_server YAML file, got {_short(value)}", "map"
@@ -116,13 +135,31 @@ def parse_map(value: Any, base: Path | None) -> OccupancyGrid:
     # Imported here: Pillow and PyYAML load only for instances that name a map.
     from mdpp_opt.readers.rosmap import read_map
 
-    return read_map(map_yaml_path(value, base), shown=value)
+    return read_map(map_yaml_path(value, base), shown=value, yaw=yaw)
 
 
 def map_yaml_path(value: str, base: Path | None) -> Path:
     """Where an instance's ``map`` value points: absolute as given, else in ``base``."""
     given = Path(value)
     return given if given.is_absolute() or base is None else base / given
+
+
+MAP_YAW_CHOICES = ("ignore", "rotate")
+"""``map_yaw`` values of an instance: the origin's yaw ignored (as Nav2 does), or applied."""
+
+
+def parse_map_yaw(value: Any, has_map: bool) -> str:
+    """``map_yaw``: ``"ignore"`` (the default) or ``"rotate"``; only an instance with a map
+    has one."""
+    if value is None:
+        return MAP_YAW_CHOICES[0]
+    if not isinstance(value, str) or value not in MAP_YAW_CHOICES:
+        raise InstanceError(f"map_yaw must be 'ignore' or 'rotate', got {_short(value)}", "map_yaw")
+    if not has_map:
+        raise InstanceError(
+            "map_yaw says how a map's origin yaw counts, but there is no map", "map_yaw"
+        )
+    return value
 
 
 def parse_unknown(value: Any, has_map: bool) -> bool:
