@@ -443,14 +443,38 @@ def test_no_command_but_a_batch_run_imports_dask(tmp_path, argv):
 # --- instances read here and built from their bytes elsewhere ------------------------------
 
 
+def nav2_tasks_instance(folder: Path) -> Path:
+    """An instance on the TurtleBot3 map whose tasks are the RViz panel's saved waypoints."""
+    instances = ROOT / "instances"
+    document = {
+        "map": str(instances / "maps" / "turtlebot3_world" / "map.yaml"),
+        "start": [-0.166, -1.361],
+        "tasks": {"nav2": str(instances / "nav2" / "turtlebot3_saved_waypoints.yaml")},
+    }
+    path = folder / "waypoints.json"
+    path.write_text(json.dumps(document))
+    return path
+
+
 @pytest.mark.parametrize(
-    "name", ["paper.json", "paper.geojson", "turtlebot3-world.json", "aws-small-warehouse.json"]
+    ("name", "named"),
+    [
+        ("paper.json", 0),
+        ("paper.geojson", 0),
+        ("turtlebot3-world.json", 2),  # the map's YAML and image
+        ("aws-small-warehouse.json", 2),
+        ("turtlebot3-graph.json", 1),  # the route graph
+        ("waypoints.json", 3),  # the task file, the map's YAML and image
+    ],
 )
-def test_an_instance_from_its_bytes_is_the_instance_load_instance_reads(name):
+def test_an_instance_from_its_bytes_is_the_instance_load_instance_reads(tmp_path, name, named):
     from mdpp_opt.readers.from_bytes import instance_from_bytes, read_instance_files
 
     path = ROOT / "instances" / name
+    if name == "waypoints.json":
+        path = nav2_tasks_instance(tmp_path)
     files = read_instance_files(path)
+    assert len(files.files) == named
     built = instance_from_bytes(files.path, files.data, files.files)
     read = load_instance(path)
     assert (built.name, built.tasks, built.obstacles, built.start) == (
@@ -460,7 +484,6 @@ def test_an_instance_from_its_bytes_is_the_instance_load_instance_reads(name):
         read.start,
     )
     if read.grid is not None:
-        assert len(files.files) == 2  # the YAML and its image, nothing else
         assert (built.grid.state == read.grid.state).all()
         assert (built.grid.source, built.grid.image) == (read.grid.source, read.grid.image)
 

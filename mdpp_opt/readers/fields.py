@@ -135,13 +135,9 @@ def parse_map(value: Any, base: Path | None, map_yaw: Any = None) -> OccupancyGr
     # Imported here: Pillow and PyYAML load only for instances that name a map.
     from mdpp_opt.readers.rosmap import read_map
 
-    return read_map(map_yaml_path(value, base), shown=value, yaw=yaw)
-
-
-def map_yaml_path(value: str, base: Path | None) -> Path:
-    """Where an instance's ``map`` value points: absolute as given, else in ``base``."""
     given = Path(value)
-    return given if given.is_absolute() or base is None else base / given
+    path = given if given.is_absolute() or base is None else base / given
+    return read_map(path, shown=value, yaw=yaw)
 
 
 MAP_YAW_CHOICES = ("ignore", "rotate")

@@ -6,8 +6,11 @@ every file it names, read together, then parsed from memory.
 :func:`instance_from_bytes`: the worker needs no access to the files, and the instance it plans
 is made of exactly the bytes that were read (which ``--resume`` hashes).
 
-The files an instance names besides itself are its map's: the map_server YAML (the ``map`` of a
-``.json`` instance, or of a ``.geojson`` collection's properties) and the image that YAML names.
+The files an instance names besides itself: its map's map_server YAML (the ``map`` of a
+``.json`` instance, or of a ``.geojson`` collection's properties) and the image that YAML
+names; a ``.json`` instance's route ``graph`` and its task file (``"tasks": {"nav2": FILE}`` or
+``{"csv": FILE}``). Each is read relative to the instance file's folder, as the readers read
+it.
 :func:`instance_from_bytes` gives every read of the readers the outcome it had in
 :func:`read_instance_files` (the bytes, or the error: a missing map reads as missing), so the
 instance, or the one-line error, is the one :func:`~mdpp_opt.readers.load_instance` gives for
@@ -22,6 +25,7 @@ import os
 from collections.abc import Callable, Mapping, MutableMapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from mdpp_opt.instance import Instance
 from mdpp_opt.readers import GIVEN_FILES, _read_bytes, fetch_bytes, given_key
@@ -84,16 +88,30 @@ def named_files(
     file: Path, data: bytes, read: Callable[[Path], FileContent] | None = None
 ) -> list[Path]:
     """The files the instance ``file`` with content ``data`` names, in the order the readers
-    open them: its map's YAML, then the image the YAML names (``read`` gives the YAML's
-    content; default: from the disk). Content the readers would refuse names none."""
+    open them: its route graph, its task file, its map's YAML, then the image the YAML names
+    (``read`` gives the YAML's content; default: from the disk). Content the readers would
+    refuse names none."""
     read = read or _outcome
-    value = _map_value(file.suffix.lower(), data)
-    if value is None:
+    document = _document(file.suffix.lower(), data)
+    if document is None:
         return []
-    from mdpp_opt.readers.fields import map_yaml_path
-
-    yaml_path = map_yaml_path(value, file.parent)
-    found = [yaml_path]
+    base = file.parent
+    found = []
+    if file.suffix.lower() == ".json":
+        graph = _file_value(document.get("graph"))
+        if graph is not None:
+            found.append(_relative_to(graph, base))
+        tasks = document.get("tasks")
+        if isinstance(tasks, dict) and len(tasks) == 1:
+            task_file = _file_value(next(iter(tasks.values())))
+            if task_file is not None:
+                found.append(_relative_to(task_file, base))
+    holder = document if file.suffix.lower() == ".json" else document.get("properties")
+    value = _file_value(holder.get("map")) if isinstance(holder, dict) else None
+    if value is None:
+        return found
+    yaml_path = _relative_to(value, base)
+    found.append(yaml_path)
     image = _image_value(read(yaml_path))
     if image is not None:
         from mdpp_opt.readers.rosmap import _image_path
@@ -155,19 +173,25 @@ def _cached(path: Path, cache: MutableMapping[str, FileContent]) -> FileContent:
     return cache[key]
 
 
-def _map_value(suffix: str, data: bytes) -> str | None:
-    """The ``map`` an instance names, if its JSON is readable enough to name one."""
+def _document(suffix: str, data: bytes) -> dict[str, Any] | None:
+    """The instance's JSON object, if it is readable enough to name files."""
     if suffix not in (".json", ".geojson"):
         return None
     try:
         document = json.loads(data.decode("utf-8-sig"))
     except (UnicodeDecodeError, ValueError, RecursionError):
         return None
-    if not isinstance(document, dict):
-        return None
-    holder = document if suffix == ".json" else document.get("properties")
-    value = holder.get("map") if isinstance(holder, dict) else None
+    return document if isinstance(document, dict) else None
+
+
+def _file_value(value: Any) -> str | None:
     return value if isinstance(value, str) and value.strip() else None
+
+
+def _relative_to(value: str, base: Path) -> Path:
+    """A file an instance names: absolute as given, else in the instance file's folder."""
+    given = Path(value)
+    return given if given.is_absolute() else base / given
 
 
 def _image_value(content: FileContent) -> str | None:
