@@ -242,11 +242,11 @@ def test_the_record_holds_the_bytes_that_were_planned_not_the_file_afterwards(pr
     site = write_instance(tmp_path / "in" / "site.json", tasks=30, seed=1)
     planned = site.read_bytes()
     argv = ["batch", str(site), "-o", "out", "--scheduler", address, "-q"]
-    argv += ["--solver", "routing", "--time-limit", "6"]
+    argv += ["--solver", "routing", "--time-limit", "4"]
     batch = batch_process(processes, argv, tmp_path)
     with Client(address, timeout=30) as client:
         wait_until(lambda: any(client.processing().values()), 60, "the input on the worker")
-    time.sleep(1.5)  # read and being planned (for 6 s)
+    time.sleep(1.5)  # read and being planned (for 4 s)
     write_instance(site, tasks=30, seed=2)  # edited while it is planned
     code, stderr = finish(batch, 90)
     assert code == 0, stderr
@@ -254,7 +254,7 @@ def test_the_record_holds_the_bytes_that_were_planned_not_the_file_afterwards(pr
     assert record["instance"] == hashlib.sha256(planned).hexdigest()
     stamp = (tmp_path / "out" / "site.batch.json").stat().st_mtime_ns
     resumed = ["batch", str(site), "-o", str(tmp_path / "out"), "--scheduler", address, "-q"]
-    assert main([*resumed, "--solver", "routing", "--time-limit", "6", "--resume"]) == 0
+    assert main([*resumed, "--solver", "routing", "--time-limit", "4", "--resume"]) == 0
     assert (tmp_path / "out" / "site.batch.json").stat().st_mtime_ns != stamp
 
 
@@ -315,7 +315,14 @@ def test_an_all_bad_compare_writes_a_well_formed_table_and_no_warning(tmp_path):
 # --- item 5: SIGTERM and SIGHUP -----------------------------------------------------------
 
 
-@pytest.mark.parametrize("stop", [signal.SIGTERM, signal.SIGHUP], ids=["SIGTERM", "SIGHUP"])
+@pytest.mark.parametrize(
+    "stop",
+    [
+        pytest.param(signal.SIGTERM, id="SIGTERM"),
+        # The same handler: kept out of the default run for time.
+        pytest.param(signal.SIGHUP, id="SIGHUP", marks=pytest.mark.slow),
+    ],
+)
 def test_sigterm_and_sighup_stop_the_batch_as_ctrl_c_does(processes, tmp_path, stop):
     files = [write_instance(tmp_path / "in" / f"g{k}.json", tasks=16, seed=k) for k in range(6)]
     argv = ["batch", "in", "-o", "out", "--solver", "held-karp", "--workers", "1"]
