@@ -20,7 +20,7 @@ import pytest
 
 from mdpp_opt import load_instance, solve
 from mdpp_opt.batch.inputs import expand_inputs, unique_stems
-from mdpp_opt.batch.job import Job, run_job
+from mdpp_opt.batch.job import Job, Outcome, read_job, run_job
 from mdpp_opt.batch.progress_bar import ProgressBar
 from mdpp_opt.batch.records import COMPARE, Options, done_content, record_name
 from mdpp_opt.batch.run import _written
@@ -34,6 +34,7 @@ from mdpp_opt.batch.study import (
 )
 from mdpp_opt.batch.summary import COLUMNS, ERROR, Row, summary_csv
 from mdpp_opt.cli import main
+from mdpp_opt.errors import InstanceError
 from mdpp_opt.generate import generate_instance
 from mdpp_opt.writers.instance_json import instance_to_json
 
@@ -99,8 +100,14 @@ def job_for(path: Path, **options: object) -> Job:
     return Job(item, Options(**options))  # type: ignore[arg-type]
 
 
+def run_here(job: Job) -> Outcome:
+    """What the batch does for one input, in this process: read it, then run the job on it."""
+    prepared = read_job(job)
+    return prepared if isinstance(prepared, Outcome) else run_job(*prepared)
+
+
 def test_the_job_plans_as_solve_does_and_renders_the_plan_then_its_record():
-    outcome = run_job(job_for(PAPER, solver="held-karp", seed=3))
+    outcome = run_here(job_for(PAPER, solver="held-karp", seed=3))
     single = solve(load_instance(PAPER), solver="held-karp", seed=3)
     assert outcome.row.length == single.length
     assert outcome.row.status == single.status and outcome.row.solver == single.solver
@@ -115,7 +122,7 @@ def test_a_bad_input_is_a_row_with_the_message_mdpp_solve_prints(tmp_path, capsy
     bad.write_text('{"start": [0, 0], "tasks": [[1, "x"]]}')
     assert main(["solve", str(bad)]) == 2
     printed = capsys.readouterr().err.strip()
-    outcome = run_job(job_for(bad))
+    outcome = run_here(job_for(bad))
     assert outcome.row.status == ERROR and outcome.files == ()
     assert f"error: {outcome.row.error}" == printed
     assert type(outcome.error).__name__ == "InstanceError"
@@ -123,7 +130,7 @@ def test_a_bad_input_is_a_row_with_the_message_mdpp_solve_prints(tmp_path, capsy
 
 def test_the_message_names_the_input_as_given_not_as_the_worker_read_it(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    outcome = run_job(job_for(Path("nowhere.json")))
+    outcome = run_here(job_for(Path("nowhere.json")))
     assert outcome.row.error == "nowhere.json: no such file"
 
 
@@ -136,13 +143,13 @@ def test_an_unexpected_exception_is_an_internal_error_row(monkeypatch):
         raise RuntimeError("boom\nsecond line")
 
     monkeypatch.setattr(module, "solve", broken)
-    outcome = run_job(job_for(PAPER))
+    outcome = run_here(job_for(PAPER))
     assert outcome.row.status == ERROR
     assert outcome.row.error == "internal error: RuntimeError: boom second line"
 
 
 def test_plot_renders_the_figure_before_the_plan():
-    outcome = run_job(job_for(PAPER, plot="svg"))
+    outcome = run_here(job_for(PAPER, plot="svg"))
     assert [name for name, _ in outcome.files] == [
         "paper.svg",
         "paper.plan.json",
@@ -192,7 +199,7 @@ def test_a_row_reads_back_and_a_damaged_row_is_refused():
 def finish(job: Job, outdir: Path) -> Row:
     """Run a job here and write its files as the batch does."""
     outdir.mkdir(exist_ok=True)
-    row, _, _ = _written(outdir, job.item, run_job(job))
+    row, _, _ = _written(outdir, job.item, run_here(job), job.options.mode)
     return row
 
 
@@ -315,7 +322,7 @@ def test_the_profile_figure_renders_reproducibly():
 
 
 def test_the_compare_job_runs_every_solver_as_mdpp_compare_does():
-    outcome = run_job(job_for(PAPER, mode=COMPARE, time_limit=0.5))
+    outcome = run_here(job_for(PAPER, mode=COMPARE, time_limit=0.5))
     solvers = {row.solver: row for row in outcome.study}
     assert set(solvers) == {"enumerate", "held-karp", "cp-sat", "routing"}
     single = solve(load_instance(PAPER), solver="held-karp")
@@ -431,3 +438,70 @@ def test_no_command_but_a_batch_run_imports_dask(tmp_path, argv):
     )
     code, loaded = json.loads(done.stdout.strip().splitlines()[-1])
     assert code == 0 and loaded == [], done.stderr
+
+
+# --- instances read here and built from their bytes elsewhere ------------------------------
+
+
+def nav2_tasks_instance(folder: Path) -> Path:
+    """An instance on the TurtleBot3 map whose tasks are the RViz panel's saved waypoints."""
+    instances = ROOT / "instances"
+    document = {
+        "map": str(instances / "maps" / "turtlebot3_world" / "map.yaml"),
+        "start": [-0.166, -1.361],
+        "tasks": {"nav2": str(instances / "nav2" / "turtlebot3_saved_waypoints.yaml")},
+    }
+    path = folder / "waypoints.json"
+    path.write_text(json.dumps(document))
+    return path
+
+
+@pytest.mark.parametrize(
+    ("name", "named"),
+    [
+        ("paper.json", 0),
+        ("paper.geojson", 0),
+        ("turtlebot3-world.json", 2),  # the map's YAML and image
+        ("aws-small-warehouse.json", 2),
+        ("turtlebot3-graph.json", 1),  # the route graph
+        ("waypoints.json", 3),  # the task file, the map's YAML and image
+    ],
+)
+def test_an_instance_from_its_bytes_is_the_instance_load_instance_reads(tmp_path, name, named):
+    from mdpp_opt.readers.from_bytes import instance_from_bytes, read_instance_files
+
+    path = ROOT / "instances" / name
+    if name == "waypoints.json":
+        path = nav2_tasks_instance(tmp_path)
+    files = read_instance_files(path)
+    assert len(files.files) == named
+    built = instance_from_bytes(files.path, files.data, files.files)
+    read = load_instance(path)
+    assert (built.name, built.tasks, built.obstacles, built.start) == (
+        read.name,
+        read.tasks,
+        read.obstacles,
+        read.start,
+    )
+    if read.grid is not None:
+        assert (built.grid.state == read.grid.state).all()
+        assert (built.grid.source, built.grid.image) == (read.grid.source, read.grid.image)
+
+
+def test_a_map_that_cannot_be_read_here_fails_there_with_the_message_of_mdpp_solve(tmp_path):
+    from mdpp_opt.readers.from_bytes import instance_from_bytes, read_instance_files
+
+    maps = tmp_path / "maps" / "turtlebot3_world"
+    shutil.copytree(ROOT / "instances" / "maps" / "turtlebot3_world", maps)
+    instance = tmp_path / "round.json"
+    instance.write_text(TURTLEBOT.read_text())
+    for broken in (maps / "map.pgm", maps / "map.yaml"):
+        content = broken.read_bytes()
+        broken.unlink()
+        with pytest.raises(InstanceError) as local:
+            load_instance(instance)
+        files = read_instance_files(instance)
+        broken.write_bytes(content)  # back where it was: the bytes alone must fail alike
+        with pytest.raises(InstanceError) as sent:
+            instance_from_bytes(files.path, files.data, files.files)
+        assert str(sent.value) == str(local.value)

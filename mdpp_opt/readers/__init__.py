@@ -7,8 +7,19 @@ from pathlib import Path
 
 from mdpp_opt.errors import InstanceError
 from mdpp_opt.instance import Instance
+from mdpp_opt.readers.base import (  # re-exported: the batch's bytes reach every reader here
+    GIVEN_FILES as GIVEN_FILES,
+)
 from mdpp_opt.readers.base import MAX_FILE_BYTES as MAX_FILE_BYTES  # re-exported: its old home
+from mdpp_opt.readers.base import (
+    FileTooLargeError as FileTooLargeError,
+)
+from mdpp_opt.readers.base import (
+    NotARegularFileError as NotARegularFileError,
+)
 from mdpp_opt.readers.base import _display, _read_text
+from mdpp_opt.readers.base import fetch_bytes as fetch_bytes
+from mdpp_opt.readers.base import given_key as given_key
 
 
 def load_instance(path: str | os.PathLike[str], check: bool = True) -> Instance:
