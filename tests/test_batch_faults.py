@@ -517,7 +517,9 @@ def test_a_worker_of_another_version_joining_mid_batch_is_not_used(processes, tm
     with Client(address, timeout=30) as client:
         wait_until(lambda: any(client.processing().values()), 60, "the first input running")
         other = environment(fake_version(tmp_path / "fake", "9.9.0"))
-        processes.start(worker_argv(address), env=other)
+        # Started outside the checkout: an editable install leaves mdpp_opt.egg-info there,
+        # which a worker started in it would find first (its path begins with the directory).
+        processes.start(worker_argv(address), env=other, cwd=tmp_path / "fake")
         client.wait_for_workers(2, timeout=60)
         versions = client.run(installed_version)
         assert sorted(map(str, versions.values())) == sorted([str(installed_version()), "9.9.0"])

@@ -74,7 +74,7 @@ def prepared_solver(name: str, size: int, fleet: bool = False) -> Solver:
     if fleet:
         if fleet_searches(name, size):
             importlib.import_module("mdpp_opt.ordering.fleet.routing")
-            importlib.import_module("mdpp_opt.ordering.fleet.moves").warm_up()
+            importlib.import_module("mdpp_opt.ordering.fleet.warm").warm_up()
             importlib.import_module("mdpp_opt.ordering.search.polish_kernel").warm_up()
         return solver
     if _uses_routing(name, size):

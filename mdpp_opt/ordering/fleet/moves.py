@@ -6,7 +6,8 @@ are written down in ``models/fleet.md`` ("Routing, moves between routes, and the
 Everything works on numpy arrays so that numba can compile it (``cache=True``; the cache
 location is the polish kernel's, :mod:`mdpp_opt.ordering.search.polish_kernel`); the entry points
 release the GIL, so two lanes in two threads use two cores. Nothing is compiled at import:
-:func:`warm_up` compiles (or loads) in a background thread, :func:`ready` waits for it.
+:func:`~mdpp_opt.ordering.fleet.warm.warm_up` compiles (or loads) in a background thread,
+:func:`~mdpp_opt.ordering.fleet.warm.ready` waits for it.
 
 The routes (:class:`Routes`)
     ``seq[r, :cnt[r]]`` is route ``r`` from its start to its end (a closed tour's start first
