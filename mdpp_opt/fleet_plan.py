@@ -17,6 +17,7 @@ from mdpp_opt.ordering.fleet.objective import (
 from mdpp_opt.ordering.problem import Problem
 from mdpp_opt.ordering.result import OrderResult
 from mdpp_opt.plan import FleetPlan, build_fleet_plan
+from mdpp_opt.rules import check_pair_limits, precedence_nodes
 
 
 def fleet_problem(instance: Instance, cost: np.ndarray) -> Problem:
@@ -31,7 +32,14 @@ def fleet_problem(instance: Instance, cost: np.ndarray) -> Problem:
     """
     starts, ends = instance.route_nodes()
     limits = [robot.max_length for robot in instance.robots]
-    problem = Problem(cost, starts, ends, objective=instance.objective, max_lengths=limits)
+    problem = Problem(
+        cost,
+        starts,
+        ends,
+        objective=instance.objective,
+        max_lengths=limits,
+        precedence=precedence_nodes(instance),
+    )
     if problem.max_lengths is None:
         return problem
     slack = 1 + LIMIT_TOLERANCE
@@ -60,6 +68,7 @@ def fleet_problem(instance: Instance, cost: np.ndarray) -> Problem:
             f" {robot.max_length:g})",
             f"task {index}",
         )
+    check_pair_limits(instance, problem, d)
     return problem
 
 

@@ -37,18 +37,22 @@ class Robot:
         The user's label (default ``robot i``, 0-based as tasks are).
     start, end
         Its route's ends; equal for a closed tour (the default when the file gives no end).
+        With ``end_any`` the end is a placeholder (its start) that no route drives to.
     max_length
         The longest route it may drive (battery range), or ``None``.
+    end_any
+        ``"end": "any"``: the route ends at its last task (``models/ordering_rules.md``).
     """
 
     id: str
     start: Point
     end: Point
     max_length: float | None = None
+    end_any: bool = False
 
     @property
     def closed(self) -> bool:
-        return self.start == self.end
+        return not self.end_any and self.start == self.end
 
     @property
     def name(self) -> str:
@@ -97,6 +101,12 @@ class Instance:
         robots whose route is not closed (:attr:`terminals`).
     objective
         What a fleet minimises (:data:`OBJECTIVES`); one robot has no choice.
+    end_any
+        ``"end": "any"``: the route ends at its last task; ``end`` is then a placeholder (the
+        start) that no route drives to (``models/ordering_rules.md``).
+    precedence
+        ``(a, b)`` pairs of 0-based task indices: task ``a`` is visited before task ``b`` (in
+        a fleet by the same robot), checked on load: no cycle, no pair of one task.
     """
 
     name: str
@@ -111,6 +121,8 @@ class Instance:
     unknown_free: bool = False
     robots: tuple[Robot, ...] = ()
     objective: str = "makespan"
+    end_any: bool = False
+    precedence: tuple[tuple[int, int], ...] = ()
     source: str | None = field(default=None, compare=False)
 
     def as_fleet(self, robots: int | None = None, objective: str | None = None) -> Instance:
@@ -144,7 +156,10 @@ class Instance:
                 )
             fleet = replace(
                 self,
-                robots=tuple(Robot(f"robot {i}", self.start, self.end) for i in range(robots)),
+                robots=tuple(
+                    Robot(f"robot {i}", self.start, self.end, end_any=self.end_any)
+                    for i in range(robots)
+                ),
             )
         if objective is not None:
             if objective not in OBJECTIVES:
@@ -172,8 +187,8 @@ class Instance:
 
     @property
     def closed(self) -> bool:
-        """Whether the route returns to its start (E = S)."""
-        return self.start == self.end
+        """Whether the route returns to its start (E = S; never with ``end_any``)."""
+        return not self.end_any and self.start == self.end
 
     @property
     def terminals(self) -> tuple[Point, ...]:
@@ -198,6 +213,18 @@ class Instance:
                 ends.append(next_end)
                 next_end += 1
         return starts, tuple(ends)
+
+    @property
+    def has_rules(self) -> bool:
+        """Whether an ordering rule applies: ``end_any`` anywhere, or precedence pairs."""
+        return bool(self.precedence) or self.end_any or any(r.end_any for r in self.robots)
+
+    def open_ends(self) -> tuple[int, ...]:
+        """The end terminals of the routes that end at their last task (``end_any``)."""
+        if not self.robots:
+            return (len(self.tasks) + 1,) if self.end_any else ()
+        _, ends = self.route_nodes()
+        return tuple(e for e, robot in zip(ends, self.robots, strict=True) if robot.end_any)
 
     def first_task(self) -> int:
         """The terminal index of task 0 (tasks are consecutive terminals from here)."""

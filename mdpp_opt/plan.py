@@ -52,6 +52,9 @@ class Plan:
         One per consecutive pair of stops.
     timings
         Seconds per stage: ``graph``, ``distances``, ``ordering``, ``total``.
+    end_any
+        The instance says ``"end": "any"``: path and legs end at the last task (no leg to
+        an end).
     """
 
     instance: str
@@ -63,6 +66,7 @@ class Plan:
     path: tuple[Point, ...]
     legs: tuple[Leg, ...]
     timings: Mapping[str, float] = field(default_factory=dict)
+    end_any: bool = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "timings", MappingProxyType(dict(self.timings)))
@@ -151,6 +155,8 @@ class RoutePlan:
         Its polyline from its start to its end.
     legs
         One per consecutive pair of its stops (``"start"``, task indices, ``"end"``).
+    end_any
+        The robot's ``"end": "any"``: path and legs end at its last task.
     """
 
     robot: str
@@ -158,6 +164,7 @@ class RoutePlan:
     length: float
     path: tuple[Point, ...]
     legs: tuple[Leg, ...]
+    end_any: bool = False
 
 
 @dataclass(frozen=True)

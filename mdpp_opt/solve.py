@@ -16,6 +16,13 @@ from mdpp_opt.ordering.result import Incumbent
 from mdpp_opt.ordering.stop import Stop, check_time_limit
 from mdpp_opt.plan import FleetPlan, Plan, build_plan
 from mdpp_opt.progress import stage
+from mdpp_opt.rules import (
+    check_rules_size,
+    open_end_cost,
+    open_end_plan,
+    precedence_nodes,
+    refuse_broken_pair,
+)
 from mdpp_opt.seed import check_seed
 
 logger = logging.getLogger(__name__)
@@ -79,6 +86,7 @@ def solve(
     time_limit = check_time_limit(time_limit)  # before any work, as the seed
     sparse = uses_sparse_distances(instance)
     check_size(instance, solver)
+    check_rules_size(instance)
     # Before the geometry: imports are nobody's time limit, and the polish's compile (or its
     # load from numba's cache) overlaps building F.
     size = len(instance.terminals)
@@ -106,11 +114,11 @@ def solve(
         problem = SparseProblem(matrix, 0, matrix.size - 1)
     else:
         matrix = distance_matrix(instance, timings=timings)
-        cost = metric_cost(matrix.distances, instance.metric)
+        cost = open_end_cost(instance, metric_cost(matrix.distances, instance.metric))
         problem = (
             fleet_problem(instance, cost)
             if instance.fleet
-            else Problem.single(cost, 0, matrix.size - 1)
+            else Problem.single(cost, 0, matrix.size - 1, precedence_nodes(instance))
         )
     distances_done = time.perf_counter()
     if stop.requested:
@@ -134,11 +142,13 @@ def solve(
     result = order_solver(problem, Stop.within(time_limit) | stop, seed=seed, incumbent=incumbent)
     ordering_done = time.perf_counter()
     timings["ordering"] = ordering_done - distances_done
+    refuse_broken_pair(problem, result.routes, solver)
     if instance.fleet:
         plan = fleet_plan(instance, solver, result, problem, matrix, timings)
     else:
         _check_sequence(result.sequence, matrix.size, solver)
         plan = build_plan(instance.name, solver, result, matrix, cost, timings)
+    plan = open_end_plan(instance, plan)
     timings["total"] = time.perf_counter() - started
     return _with_timings(plan, timings)
 

@@ -163,3 +163,30 @@ def route_from_successors(successor: dict[int, int], start: int, end: int, k: in
         sequence.append(successor[sequence[-1]])
     sequence.append(end)
     return tuple(sequence)
+
+
+def add_precedence(
+    circuit: Circuit, pairs: Iterable[tuple[int, int]], hint: Route | None = None
+) -> None:
+    """Order variables for precedence pairs: ``a`` before ``b`` on the circuit's route.
+
+    ``rank[start] = 0`` and every arc ``i -> j`` taken sets ``rank[j] = rank[i] + 1`` (arcs
+    into the start excepted: a closed tour's last arc), so ``rank`` is each node's position;
+    each pair adds ``rank[a] < rank[b]``. ``hint`` (the route) hints the ranks too. See
+    ``models/ordering_rules.md``.
+    """
+    pairs = list(pairs)
+    if not pairs:
+        return
+    model, k = circuit.model, circuit.size
+    rank = [model.new_int_var(0, k - 1, f"rank_{v}") for v in range(k)]
+    model.add(rank[circuit.start] == 0)
+    for i, j, lit in circuit.arcs:
+        if j != circuit.start:
+            model.add(rank[j] == rank[i] + 1).only_enforce_if(lit)
+    for a, b in pairs:
+        model.add(rank[a] < rank[b])
+    if hint is not None:
+        stops = hint[:-1] if circuit.start == circuit.end else hint
+        for position, v in enumerate(stops):
+            model.add_hint(rank[v], position)

@@ -8,7 +8,13 @@ import time
 from ortools.sat.python import cp_model
 
 from mdpp_opt.errors import SolverError
-from mdpp_opt.ordering.circuit import Circuit, arcs_allowed, circuit_model, solve_circuit
+from mdpp_opt.ordering.circuit import (
+    Circuit,
+    add_precedence,
+    arcs_allowed,
+    circuit_model,
+    solve_circuit,
+)
 from mdpp_opt.ordering.lower_bound import bound_time, lower_bound
 from mdpp_opt.ordering.problem import CP_SAT_RESOLUTION, Problem
 from mdpp_opt.ordering.result import (
@@ -110,7 +116,9 @@ def cp_sat(
     Notes
     -----
     The circuit model of :mod:`mdpp_opt.ordering.circuit` over every arc, with
-    ``objective >= HK`` from the 1-tree bound. See ``models/cp_sat.md``.
+    ``objective >= HK`` from the 1-tree bound. See ``models/cp_sat.md``. Precedence pairs
+    add order variables (:func:`~mdpp_opt.ordering.circuit.add_precedence`); the 1-tree bound
+    of the problem without them still bounds it (``models/ordering_rules.md``).
     """
     stop = (stop or Stop()).or_within(DEFAULT_TIME_LIMIT)
     trivial = trivial_result(problem)
@@ -136,6 +144,7 @@ def cp_sat(
     )
     if circuit is None:  # out of time, or stopped, while building
         return offered(fallback, incumbent)
+    add_precedence(circuit, problem.precedence, hint)
     if math.isfinite(scale):  # not when every arc is below about 1e-300 (scale overflows)
         floor_units = math.ceil(held_karp_bound * scale - rounding_units - 1e-6)
         circuit.model.add(circuit.objective >= max(0, floor_units))

@@ -42,6 +42,31 @@ def _suffix_table(m: int) -> np.ndarray:
     return np.array(list(itertools.permutations(range(m))), dtype=np.intp).reshape(-1, m)
 
 
+def _kept_orders(
+    prefix: tuple[int, ...],
+    rest: np.ndarray,
+    table: np.ndarray,
+    rows: np.ndarray,
+    pairs: tuple[tuple[int, int], ...],
+) -> np.ndarray:
+    """Which rows of ``rest[table]`` after ``prefix`` keep every precedence pair (all
+    ``False`` when the prefix itself breaks one)."""
+    keep = np.ones(len(table), dtype=bool)
+    in_prefix = {v: i for i, v in enumerate(prefix)}
+    slot = {int(v): i for i, v in enumerate(rest)}
+    # position[r, i]: where rest[i] stands in row r.
+    position = np.empty_like(table)
+    position[rows, table] = np.arange(table.shape[1])
+    for a, b in pairs:
+        if b in in_prefix:
+            if a not in in_prefix or in_prefix[a] > in_prefix[b]:
+                keep[:] = False
+                return keep
+        elif a in slot:  # both in the suffix
+            keep &= position[:, slot[a]] < position[:, slot[b]]
+    return keep
+
+
 def enumerate_orders(
     problem: Problem,
     stop: Stop | None = None,
@@ -85,6 +110,9 @@ def enumerate_orders(
     and the answer is ``L = min_j q_j`` (eq. 7). The permutations are scored in blocks: every
     prefix of the first ``t - 7`` tasks is extended by one vectorised block holding all ``7!``
     orders of the remaining tasks, so memory stays bounded. See ``models/enumeration.md``.
+
+    Precedence pairs filter the orders: a prefix that breaks one is skipped, and the rows of a
+    block that break one score ``inf`` (``models/ordering_rules.md``).
     """
     del seed  # deterministic by definition
     stop = stop or Stop()
@@ -101,18 +129,25 @@ def enumerate_orders(
         )
     suffix_len = min(t, _SUFFIX)
     table = _suffix_table(suffix_len)
+    pairs = problem.precedence
+    rows = np.arange(len(table))[:, None]
     best_length = math.inf
     best_sequence: tuple[int, ...] = ()
     stopped = False
     last_poll = time.monotonic()
     for prefix in itertools.permutations(tasks.tolist(), t - suffix_len):
         rest = np.array(sorted(set(tasks.tolist()) - set(prefix)), dtype=np.intp)
+        keep = _kept_orders(prefix, rest, table, rows, pairs) if pairs else None
+        if keep is not None and not keep.any():
+            continue  # the prefix itself breaks a pair
         head = (start, *prefix)
         head_length = float(sum(matrix[a, b] for a, b in itertools.pairwise(head)))
         orders = rest[table]  # (m!, m) node indices
         q = head_length + matrix[head[-1], orders[:, 0]] + matrix[orders[:, -1], end]
         if suffix_len > 1:
             q = q + matrix[orders[:, :-1], orders[:, 1:]].sum(axis=1)
+        if keep is not None:
+            q = np.where(keep, q, np.inf)
         j = int(np.argmin(q))  # first minimum: ties go to the lexicographically first order
         if q[j] < best_length:
             best_length = float(q[j])

@@ -85,6 +85,9 @@ def held_karp(
     with ``T`` all tasks. ``S`` is a bit mask; the table is filled one subset size at a time,
     each size as a single numpy expression per ``j``. The order is recovered backwards by
     re-evaluating the minimum, so no predecessor table is stored. See ``models/held_karp.md``.
+
+    Precedence pairs ``(a, b)``: ``D(S, b)`` is defined only when ``a`` is in ``S``, so the
+    programme runs over the subsets closed under predecessors (``models/ordering_rules.md``).
     """
     del seed
     stop = stop or Stop()
@@ -114,7 +117,13 @@ def held_karp(
     size = 1 << t
     table = np.full((size, t), np.inf)
     singles = 1 << np.arange(t)
-    table[singles, np.arange(t)] = from_start
+    # Precedence: D(S, j) exists only when every predecessor of j is in S (so every subset
+    # reached is closed under predecessors); the other entries stay infinite.
+    local = {int(v): i for i, v in enumerate(tasks)}
+    needs = np.zeros(t, dtype=np.int64)
+    for a, b in problem.precedence:
+        needs[local[b]] |= 1 << local[a]
+    table[singles, np.arange(t)] = np.where(needs == 0, from_start, np.inf)
     masks = np.arange(size, dtype=np.int64)
     popcount = np.zeros(size, dtype=np.int8)
     for bit in range(t):
@@ -129,7 +138,7 @@ def held_karp(
                 return offered(
                     OrderResult.single(route, problem.length(route), FEASIBLE), incumbent
                 )
-            with_j = in_layer[(in_layer >> j) & 1 == 1]
+            with_j = in_layer[((in_layer >> j) & 1 == 1) & (in_layer & needs[j] == needs[j])]
             previous = table[with_j ^ (1 << j)]  # (len, t): D(S \ {j}, i) for every i
             table[with_j, j] = (previous + c[:, j]).min(axis=1)
     final = table[size - 1] + to_end

@@ -103,13 +103,16 @@ class Problem:
     max_lengths
         Per route, the longest it may be (a robot's battery range), or ``None`` for no limit;
         ``None`` altogether when no route has one.
+    precedence
+        ``(a, b)`` pairs of task nodes: ``a`` is visited before ``b``, by the same route
+        (``models/ordering_rules.md``). Every solver keeps them.
 
     Raises
     ------
     SolverError
         If the matrix is not square, has negative or non-finite entries, an index is out of
-        range, two routes share an end node, the objective is unknown or a limit is not a
-        positive number.
+        range, two routes share an end node, the objective is unknown, a limit is not a
+        positive number, or a precedence pair is not two different tasks or closes a cycle.
     """
 
     def __init__(
@@ -120,6 +123,7 @@ class Problem:
         *,
         objective: str = MAKESPAN,
         max_lengths: Sequence[float | None] | None = None,
+        precedence: Sequence[tuple[int, int]] = (),
     ) -> None:
         # C order, as the compiled polish was compiled for (another layout would compile anew).
         matrix = np.ascontiguousarray(cost, dtype=np.float64).view()
@@ -153,12 +157,31 @@ class Problem:
         self.ends = ends
         self.objective = objective
         self.max_lengths = limits
+        self.precedence = _checked_pairs(precedence, k, set(starts) | set(ends))
         self._integer_costs: dict[int, tuple[np.ndarray, float]] = {}
 
     @classmethod
-    def single(cls, cost: np.ndarray, start: int, end: int) -> Problem:
-        """One route from ``start`` to ``end`` (equal for a closed tour) through every task."""
-        return cls(cost, (start,), (end,))
+    def single(
+        cls,
+        cost: np.ndarray,
+        start: int,
+        end: int,
+        precedence: Sequence[tuple[int, int]] = (),
+    ) -> Problem:
+        """One route from ``start`` to ``end`` (equal for a closed tour) through every task,
+        keeping ``precedence``."""
+        return cls(cost, (start,), (end,), precedence=precedence)
+
+    def respects(self, routes: Sequence[Sequence[int]]) -> bool:
+        """Whether ``routes`` (one per route, or a single route's sequence) keep every
+        precedence pair (:func:`~mdpp_opt.ordering.rules.respects`)."""
+        if not self.precedence:
+            return True
+        from mdpp_opt.ordering.rules import respects
+
+        if routes and not isinstance(routes[0], Sequence):
+            routes = [routes]  # type: ignore[list-item]
+        return respects(routes, self.precedence)  # type: ignore[arg-type]
 
     @property
     def size(self) -> int:
@@ -257,6 +280,10 @@ class Problem:
         task (ties to the lowest node), then to the end. Every solver's answer when a stop comes
         before it has a route of its own."""
         start, end = self._single()
+        if self.precedence:
+            from mdpp_opt.ordering.rules import greedy_route
+
+            return greedy_route(self.cost, start, end, self.tasks, self.precedence)
         return nearest_neighbour(self.cost, start, end, self.tasks)
 
     def trivial(self) -> tuple[int, ...] | None:
@@ -265,6 +292,31 @@ class Problem:
         if len(self.tasks) > 1:
             return None
         return (start, *map(int, self.tasks), end)
+
+
+def _checked_pairs(
+    pairs: Sequence[tuple[int, int]], k: int, terminals: set[int]
+) -> tuple[tuple[int, int], ...]:
+    """``pairs`` as a tuple of int pairs of distinct task nodes, repeats dropped, acyclic."""
+    checked: list[tuple[int, int]] = []
+    seen: set[tuple[int, int]] = set()
+    for pair in pairs:
+        a, b = (int(v) for v in pair)
+        for v in (a, b):
+            if not 0 <= v < k or v in terminals:
+                raise SolverError(f"precedence pair ({a}, {b}): node {v} is not a task")
+        if a == b:
+            raise SolverError(f"precedence pair ({a}, {b}) names one task twice")
+        if (a, b) not in seen:
+            seen.add((a, b))
+            checked.append((a, b))
+    if checked:
+        from mdpp_opt.ordering.rules import find_cycle
+
+        cycle = find_cycle(k, checked)
+        if cycle is not None:
+            raise SolverError(f"precedence pairs form a cycle through nodes {cycle}")
+    return tuple(checked)
 
 
 def _checked_limits(

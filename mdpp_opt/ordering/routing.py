@@ -152,7 +152,10 @@ def routing(
         search = stop.until(stop.deadline - bound_seconds)
     else:
         search = stop.or_within(default_time_limit(k))
-    regions = k >= LNS_MIN_NODES and problem.symmetric
+    # Precedence: the region search and the merged polish move tasks anywhere, so they are
+    # left out; OR-Tools keeps the pairs itself, and one polish run is repaired or refused
+    # (:func:`_polish_keeping_pairs`).
+    regions = k >= LNS_MIN_NODES and problem.symmetric and not problem.precedence
     share = POLISH_SHARE_SMALL if k <= POLISH_SMALL_MAX_NODES else POLISH_SHARE
     or_tools = search.share(1.0 - share) if polishing else search
 
@@ -163,7 +166,9 @@ def routing(
     sequence = first_route(problem, or_tools, regions=regions, incumbent=incumbent)
     if regions and not stop.requested:
         sequence = _improve_by_regions(problem, sequence, or_tools, seed, offer)
-    if polishing and not stop.requested:
+    if polishing and not stop.requested and problem.precedence:
+        sequence = _polish_keeping_pairs(problem, sequence, search, seed, offer)
+    elif polishing and not stop.requested:
         sequence = polish_portfolio(
             problem,
             sequence,
@@ -216,6 +221,7 @@ def first_route(
     model = pywrapcp.RoutingModel(manager)
     transit = model.RegisterTransitMatrix(integers.tolist())
     model.SetArcCostEvaluatorOfAllVehicles(transit)
+    add_precedence_dimension(model, manager, problem.precedence, k)
 
     params = pywrapcp.DefaultRoutingSearchParameters()
     # Long symmetric routes: OR-Tools' Christofides tour (about 10% above the optimum on random
@@ -289,6 +295,53 @@ def first_route(
     if incumbent is not None:
         incumbent.offer(OrderResult.single(route, problem.length(route)))
     return route
+
+
+def add_precedence_dimension(
+    model: pywrapcp.RoutingModel,
+    manager: pywrapcp.RoutingIndexManager,
+    pairs: tuple[tuple[int, int], ...],
+    k: int,
+) -> None:
+    """Keep precedence pairs in an OR-Tools routing model: a counting dimension ``rank``
+    (every arc adds 1, so a node's cumul is its position on its route) with
+    ``rank(a) < rank(b)``, and ``a`` and ``b`` on the same vehicle (one vehicle: always).
+
+    Plain constraints rather than ``AddPickupAndDelivery``: a task may be in many pairs (a
+    drop-off after several pickups), which OR-Tools' pickup-and-delivery pairs do not take.
+    See ``models/ordering_rules.md``.
+    """
+    if not pairs:
+        return
+    model.AddConstantDimension(1, k + 1, True, "rank")
+    rank = model.GetDimensionOrDie("rank")
+    solver = model.solver()
+    for a, b in pairs:
+        ia, ib = manager.NodeToIndex(a), manager.NodeToIndex(b)
+        solver.Add(rank.CumulVar(ia) < rank.CumulVar(ib))
+        if manager.GetNumberOfVehicles() > 1:
+            solver.Add(model.VehicleVar(ia) == model.VehicleVar(ib))
+
+
+def _polish_keeping_pairs(
+    problem: Problem,
+    sequence: Route,
+    stop: Stop,
+    seed: int,
+    offer: Callable[[Route, float], None],
+) -> Route:
+    """One polish run from OR-Tools' route, kept only if it keeps every precedence pair or
+    its repair (:func:`~mdpp_opt.ordering.rules.repair`) is still shorter than the route."""
+    from mdpp_opt.ordering.polish import polish
+    from mdpp_opt.ordering.rules import repair
+
+    polished = polish(problem, sequence, stop, seed=seed)
+    if not problem.respects(polished):
+        polished = repair(polished, problem.precedence)
+    if problem.length(polished) < problem.length(sequence):
+        offer(polished, problem.length(polished))
+        return polished
+    return sequence
 
 
 def _route(

@@ -206,7 +206,14 @@ def parse_robots(value: Any) -> tuple[Robot, ...]:
         if "start" not in item:
             raise InstanceError(f"{element} has no 'start'", element)
         start = parse_point(item["start"], f"{element} start")
-        end = parse_point(item["end"], f"{element} end") if item.get("end") is not None else start
+        from mdpp_opt.readers.rules import is_end_any
+
+        end_any = is_end_any(item.get("end"))
+        end = (
+            parse_point(item["end"], f"{element} end")
+            if item.get("end") is not None and not end_any
+            else start
+        )
         limit = item.get("max_length")
         if limit is not None:
             limit = parse_number(limit, f"{element} max_length")
@@ -214,7 +221,7 @@ def parse_robots(value: Any) -> tuple[Robot, ...]:
                 raise InstanceError(
                     f"{element} max_length must be positive, got {limit:g}", element
                 )
-        robots.append(Robot(label, start, end, limit))
+        robots.append(Robot(label, start, end, limit, end_any=end_any))
     return tuple(robots)
 
 

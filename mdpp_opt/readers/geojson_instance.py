@@ -38,6 +38,7 @@ from mdpp_opt.readers.fields import (
     parse_unknown,
 )
 from mdpp_opt.readers.json_instance import decode_json
+from mdpp_opt.readers.rules import is_end_any, parse_precedence
 
 if TYPE_CHECKING:
     from mdpp_opt.occupancy import OccupancyGrid
@@ -152,6 +153,15 @@ def instance_from_geojson(
         raise InstanceError("GeoJSON has no start point (a Point with role 'start')", "start")
     raw = data.get("properties")
     objective = parse_objective(None if raw is None else raw.get("objective"), bool(robots))
+    rules = raw if isinstance(raw, Mapping) else {}
+    end_any = is_end_any(rules.get("end"))
+    if end_any and (end is not None or robots):
+        raise InstanceError(
+            "GeoJSON has 'end': 'any' in its properties and an end point (or robots, whose"
+            " start Points say 'end': 'any' themselves)",
+            "end",
+        )
+    precedence = parse_precedence(rules.get("precedence"), tasks)
     grid, unknown_free = _map_properties(raw, base)
     return Instance(
         name=name,
@@ -165,6 +175,8 @@ def instance_from_geojson(
         robot_radius=radius,
         grid=grid,
         unknown_free=unknown_free,
+        end_any=end_any,
+        precedence=precedence,
     )
 
 
@@ -185,6 +197,8 @@ def _robots(points: list[tuple[int, str, Point, Mapping[str, Any]]]) -> tuple[Ro
             robots[label] = {"id": label, "start": list(point)}
             if properties.get("max_length") is not None:
                 robots[label]["max_length"] = properties["max_length"]
+            if is_end_any(properties.get("end")):
+                robots[label]["end"] = "any"
         else:
             if label in ends:
                 raise InstanceError(f"{where}: a second end of robot {label!r}", where)
@@ -193,6 +207,12 @@ def _robots(points: list[tuple[int, str, Point, Mapping[str, Any]]]) -> tuple[Ro
         if label not in robots:
             raise InstanceError(
                 f"feature {number}: the end of robot {label!r}, which has no start",
+                f"feature {number}",
+            )
+        if robots[label].get("end") == "any":
+            raise InstanceError(
+                f"feature {number}: an end Point of robot {label!r}, whose start says"
+                " 'end': 'any'",
                 f"feature {number}",
             )
         robots[label]["end"] = list(point)

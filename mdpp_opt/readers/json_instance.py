@@ -20,6 +20,7 @@ from mdpp_opt.readers.fields import (
     parse_robots,
     parse_unknown,
 )
+from mdpp_opt.readers.rules import is_end_any, parse_precedence
 
 KNOWN_KEYS = {
     "name",
@@ -34,6 +35,7 @@ KNOWN_KEYS = {
     "tasks",
     "robots",
     "objective",
+    "precedence",
 }
 
 
@@ -81,10 +83,17 @@ def instance_from_mapping(
     objective = parse_objective(data.get("objective"), robots is not None)
     if robots is None:
         start = parse_point(data["start"], "start")
-        end = parse_point(data["end"], "end") if data.get("end") is not None else start
+        end_any = is_end_any(data.get("end"))
+        end = (
+            parse_point(data["end"], "end")
+            if data.get("end") is not None and not end_any
+            else start
+        )
     else:
         start, end = robots[0].start, robots[0].end
+        end_any = False  # each robot says for itself
     tasks = _parse_tasks(data["tasks"])
+    precedence = parse_precedence(data.get("precedence"), tasks)
     obstacles_raw = data.get("obstacles", [])
     if not isinstance(obstacles_raw, list):
         raise InstanceError("obstacles must be a list of polygons", "obstacles")
@@ -112,6 +121,8 @@ def instance_from_mapping(
         unknown_free=unknown_free,
         robots=robots or (),
         objective=objective,
+        end_any=end_any,
+        precedence=precedence,
     )
 
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -105,9 +105,10 @@ def plan_from_mapping(data: Any, instance: Instance) -> Plan:
     path = _points(data["path"], "path")
     if not path:
         raise InstanceError("'path' is empty", "plan")
+    end = _open_end(instance.end_any, instance, order, instance.start) or instance.end
     for label, expected, got in (
         ("start", instance.start, path[0]),
-        ("end", instance.end, path[-1]),
+        ("end", end, path[-1]),
     ):
         if not _close(expected, got):
             raise InstanceError(
@@ -133,7 +134,20 @@ def plan_from_mapping(data: Any, instance: Instance) -> Plan:
         path=path,
         legs=legs,
         timings=timings,
+        end_any=instance.end_any,
     )
+
+
+def _open_end(
+    end_any: bool, instance: Instance, order: Sequence[int], start: Point
+) -> Point | None:
+    """Where a route with ``"end": "any"`` ends: its last task (its start without tasks);
+    ``None`` for a route with a fixed end."""
+    if not end_any:
+        return None
+    if not order or not 0 <= order[-1] < len(instance.tasks):
+        return start
+    return instance.tasks[order[-1]].xy
 
 
 def fleet_plan_from_mapping(data: Any, instance: Instance) -> FleetPlan:
@@ -170,7 +184,8 @@ def fleet_plan_from_mapping(data: Any, instance: Instance) -> FleetPlan:
         path = _points(raw.get("path"), f"{where} path")
         if not path:
             raise InstanceError(f"{where}: 'path' is empty", "plan")
-        for label, expected, got in (("start", robot.start, path[0]), ("end", robot.end, path[-1])):
+        end = _open_end(robot.end_any, instance, order_raw, robot.start) or robot.end
+        for label, expected, got in (("start", robot.start, path[0]), ("end", end, path[-1])):
             if not _close(expected, got):
                 raise InstanceError(
                     f"{where}: path {'begins' if label == 'start' else 'ends'} at "
@@ -182,7 +197,9 @@ def fleet_plan_from_mapping(data: Any, instance: Instance) -> FleetPlan:
             raise InstanceError(f"{where}: 'legs' must be a list", "plan")
         legs = tuple(_leg(leg, i) for i, leg in enumerate(legs_raw))
         length = parse_number(raw.get("length"), f"{where} length")
-        routes.append(RoutePlan(robot.id, tuple(order_raw), length, path, legs))
+        routes.append(
+            RoutePlan(robot.id, tuple(order_raw), length, path, legs, end_any=robot.end_any)
+        )
     done = sorted(task for route in routes for task in route.order)
     if done != list(range(len(instance.tasks))):
         raise InstanceError(

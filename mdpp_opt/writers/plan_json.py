@@ -24,6 +24,7 @@ def plan_to_dict(plan: Plan | FleetPlan) -> dict[str, Any]:
         "path": [list(p) for p in plan.path],
         "legs": legs_to_list(plan.legs),
         "timings": dict(plan.timings),
+        **({"end": "any"} if plan.end_any else {}),
     }
 
 
@@ -46,6 +47,7 @@ def fleet_plan_to_dict(plan: FleetPlan) -> dict[str, Any]:
                 "length": route.length,
                 "path": [list(p) for p in route.path],
                 "legs": legs_to_list(route.legs),
+                **({"end": "any"} if route.end_any else {}),
             }
             for route in plan.routes
         ],

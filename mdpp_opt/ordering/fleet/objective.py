@@ -121,14 +121,22 @@ def metric_closure(problem: Problem) -> np.ndarray:
 
     F is already its own closure (it is made of shortest paths); costs rounded per arc
     (TSPLIB) may break the triangle inequality by a rounding, which the bounds must not
-    assume away. Zero-cost arcs (a depot's copies, duplicate points) stay arcs: scipy reads a
+    assume away. Arcs out of an open route's end are left out: no route uses them. Zero-cost
+    arcs (a depot's copies, duplicate points) stay arcs: scipy reads a
     zero of a dense matrix as "no arc", so the graph marks missing arcs by ``inf`` instead.
     """
     from scipy.sparse.csgraph import csgraph_from_dense, shortest_path
 
     # A dense matrix's zeros are no arcs to csgraph: robots at one depot (copies of a point,
     # joined at cost 0) would be 2 d apart. Only an infinite cost is no arc here.
-    graph = csgraph_from_dense(problem.cost, null_value=np.inf)
+    # No route leaves an open route's end (a dummy end of "end": "any" is reached at cost 0
+    # from everywhere, and a way through it would make every closure distance 0).
+    cost = problem.cost
+    sinks = sorted(set(problem.ends) - set(problem.starts))
+    if sinks:
+        cost = cost.copy()
+        cost[sinks, :] = np.inf
+    graph = csgraph_from_dense(cost, null_value=np.inf)
     return shortest_path(graph, method="D" if problem.size > 400 else "FW")
 
 
