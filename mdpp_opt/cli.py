@@ -621,11 +621,12 @@ def run_validate(args: argparse.Namespace) -> int:
         matrix = distance_matrix(instance)
     robots = ""
     if instance.fleet:
-        from mdpp_opt.fleet_plan import fleet_problem
         from mdpp_opt.ordering.metric import metric_cost
+        from mdpp_opt.rules import ordering_problem
 
-        # The limits too: a task no robot reaches within its max_length is refused here.
-        fleet_problem(instance, metric_cost(matrix.distances, instance.metric))
+        # The limits too: a task (or a precedence pair) no robot reaches within its
+        # max_length is refused here.
+        ordering_problem(instance, metric_cost(matrix.distances, instance.metric))
         robots = f"{len(instance.robots)} robot{'s' if len(instance.robots) != 1 else ''}, "
     if not args.quiet:
         print(
@@ -642,7 +643,7 @@ def run_compare(args: argparse.Namespace) -> int:
     from mdpp_opt.compare import compare, disagreements
     from mdpp_opt.geometry.distances import distance_matrix
     from mdpp_opt.ordering.metric import metric_cost
-    from mdpp_opt.ordering.problem import Problem
+    from mdpp_opt.rules import ordering_problem
     from mdpp_opt.solve import check_dense_size
 
     instance = _load(args)
@@ -651,12 +652,7 @@ def run_compare(args: argparse.Namespace) -> int:
     matrix = distance_matrix(instance)
     cost = metric_cost(matrix.distances, instance.metric)
     _stage("running every ordering solver...")
-    if instance.fleet:
-        from mdpp_opt.fleet_plan import fleet_problem
-
-        problem = fleet_problem(instance, cost)
-    else:
-        problem = Problem.single(cost, 0, matrix.size - 1)
+    problem = ordering_problem(instance, cost)  # with the rules (end "any", precedence)
     rows = compare(problem, args.time_limit, seed=args.seed, fleet=instance.fleet)
     problems = disagreements(rows)
     if not args.quiet or problems:

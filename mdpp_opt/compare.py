@@ -42,6 +42,9 @@ class CompareRow:
     objective
         ``"total"`` (one route's length, or a fleet's sum) or ``"makespan"``: what
         ``lower_bound`` and ``gap`` measure (:attr:`value`).
+    broken
+        The precedence pair the solver's routes break (``"precedence pair (3, 5)"``, node
+        indices), or ``""``: a disagreement in itself.
     """
 
     solver: str
@@ -55,6 +58,7 @@ class CompareRow:
     makespan: float | None = None
     objective: str = "total"
     routes: tuple[tuple[int, ...], ...] | None = None
+    broken: str = ""
 
     @property
     def value(self) -> float | None:
@@ -136,9 +140,18 @@ def compare(
                 makespan=out.makespan,
                 objective=out.objective,
                 routes=out.routes,
+                broken=_broken(problem, out.routes),
             )
         )
     return rows
+
+
+def _broken(problem: Problem, routes: Sequence[Sequence[int]]) -> str:
+    """The first precedence pair ``routes`` break, as :attr:`CompareRow.broken` says it."""
+    from mdpp_opt.ordering.rules import broken_pair
+
+    pair = broken_pair(routes, problem.precedence)
+    return "" if pair is None else f"precedence pair {pair}"
 
 
 def disagreements(rows: Sequence[CompareRow], rel: float = AGREEMENT) -> list[str]:
@@ -147,9 +160,10 @@ def disagreements(rows: Sequence[CompareRow], rel: float = AGREEMENT) -> list[st
     Two things cannot both be right: two solvers proving different optima (``"optimal"``
     values differing by more than ``rel``; for the makespan objective also their totals, the
     tie-break), and any value below a bound some solver proved (a bound above an actual
-    route, or a route "shorter" than a proven optimum).
+    route, or a route "shorter" than a proven optimum); and routes that break a precedence
+    pair.
     """
-    problems = []
+    problems = [f"{r.solver} breaks {r.broken}" for r in rows if r.broken]
     proven = [r for r in rows if r.status == OPTIMAL and r.value is not None]
 
     def differ(x: float, y: float) -> bool:

@@ -44,6 +44,26 @@ def open_end_cost(instance: Instance, cost: np.ndarray) -> np.ndarray:
     return out
 
 
+def ordering_problem(instance: Instance, cost: np.ndarray) -> Problem:
+    """The ordering problem of ``instance`` over its dense ``cost`` (F in the instance's
+    metric), with its rules: the ends of ``end_any`` routes at cost 0, the precedence pairs
+    as nodes, and for a fleet the limits checked (:func:`~mdpp_opt.fleet_plan.fleet_problem`).
+
+    Raises
+    ------
+    InstanceError
+        For a task or a precedence pair out of every robot's ``max_length``.
+    """
+    cost = open_end_cost(instance, cost)
+    if instance.fleet:
+        from mdpp_opt.fleet_plan import fleet_problem
+
+        return fleet_problem(instance, cost)
+    from mdpp_opt.ordering.problem import Problem
+
+    return Problem.single(cost, 0, cost.shape[0] - 1, precedence_nodes(instance))
+
+
 def precedence_nodes(instance: Instance) -> tuple[tuple[int, int], ...]:
     """The instance's precedence pairs as terminal (node) indices."""
     first = instance.first_task()

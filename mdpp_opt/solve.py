@@ -6,7 +6,7 @@ import logging
 import time
 
 from mdpp_opt.errors import SearchInterrupted, SolverError
-from mdpp_opt.fleet_plan import fleet_plan, fleet_problem
+from mdpp_opt.fleet_plan import fleet_plan
 from mdpp_opt.geometry.distances import distance_matrix
 from mdpp_opt.instance import Instance
 from mdpp_opt.ordering.metric import metric_cost
@@ -16,13 +16,7 @@ from mdpp_opt.ordering.result import Incumbent
 from mdpp_opt.ordering.stop import Stop, check_time_limit
 from mdpp_opt.plan import FleetPlan, Plan, build_plan
 from mdpp_opt.progress import stage
-from mdpp_opt.rules import (
-    check_rules_size,
-    open_end_cost,
-    open_end_plan,
-    precedence_nodes,
-    refuse_broken_pair,
-)
+from mdpp_opt.rules import check_rules_size, open_end_plan, ordering_problem, refuse_broken_pair
 from mdpp_opt.seed import check_seed
 
 logger = logging.getLogger(__name__)
@@ -114,12 +108,9 @@ def solve(
         problem = SparseProblem(matrix, 0, matrix.size - 1)
     else:
         matrix = distance_matrix(instance, timings=timings)
-        cost = open_end_cost(instance, metric_cost(matrix.distances, instance.metric))
-        problem = (
-            fleet_problem(instance, cost)
-            if instance.fleet
-            else Problem.single(cost, 0, matrix.size - 1, precedence_nodes(instance))
-        )
+        # The rules: an "end": "any" end at cost 0, the precedence pairs (mdpp_opt.rules).
+        problem = ordering_problem(instance, metric_cost(matrix.distances, instance.metric))
+        cost = problem.cost
     distances_done = time.perf_counter()
     if stop.requested:
         # Stopped before any order exists: there is no plan to return.

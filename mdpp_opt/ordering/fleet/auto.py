@@ -121,7 +121,7 @@ def _single_robot(
     """One robot without a limit: the single-robot ``auto`` (its results are one route)."""
     from mdpp_opt.ordering.auto import auto
 
-    single = Problem.single(problem.cost, problem.starts[0], problem.ends[0])
+    single = Problem.single(problem.cost, problem.starts[0], problem.ends[0], problem.precedence)
     result = auto(single, stop, seed=seed, incumbent=None)
     fleet = fleet_result(problem, result.routes, result.status, result.lower_bound)
     if incumbent is not None:

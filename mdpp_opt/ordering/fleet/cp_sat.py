@@ -227,7 +227,7 @@ def _keep(
     problem: Problem, routes: Sequence[Route], best: Incumbent, outer: Incumbent | None
 ) -> None:
     """Offer ``routes`` to ``best`` and ``outer`` if they keep every limit in floats."""
-    if within_limits(problem, route_lengths(problem, routes)):
+    if within_limits(problem, route_lengths(problem, routes)) and problem.respects(routes):
         result = fleet_result(problem, routes)
         best.offer(result)
         if outer is not None:
@@ -553,6 +553,7 @@ def _build(
         lengths.append(length)
     for t in map(int, problem.tasks):
         model.add_exactly_one([d[t] for d in does if t in d])
+    _add_precedence(model, problem, arcs_of, does)
     for group in classes:
         for a, b in itertools.pairwise(group):
             # b does t only if a does a lower task: a's lowest task is below b's. (The two
@@ -576,6 +577,43 @@ def _build(
     if hint is not None:
         built.hint(built.values(hint, c))
     return None if stop.expired() else built
+
+
+def _add_precedence(
+    model: cp_model.CpModel,
+    problem: Problem,
+    arcs_of: list[list[tuple[int, int, cp_model.IntVar]]],
+    does: list[dict[int, cp_model.IntVar]],
+) -> None:
+    """Precedence pairs ``(a, b)`` (``models/ordering_rules.md``): a robot does ``a`` exactly
+    when it does ``b``, and then ``rank_r[a] < rank_r[b]``, where ``rank_r`` counts the
+    positions along robot ``r``'s circuit (``rank_r[s_r] = 0``, an arc ``i -> j`` taken sets
+    ``rank_r[j] = rank_r[i] + 1``)."""
+    if not problem.precedence:
+        return
+    n = len(problem.tasks)
+    for r, (arcs, doing) in enumerate(zip(arcs_of, does, strict=True)):
+        s = problem.starts[r]
+        rank: dict[int, cp_model.IntVar] = {}
+
+        def rank_of(v: int, r: int = r, rank: dict[int, cp_model.IntVar] = rank) -> cp_model.IntVar:
+            if v not in rank:
+                rank[v] = model.new_int_var(0, n + 1, f"rank{r}_{v}")
+            return rank[v]
+
+        model.add(rank_of(s) == 0)
+        for i, j, lit in arcs:
+            if j != s:
+                model.add(rank_of(j) == rank_of(i) + 1).only_enforce_if(lit)
+        for a, b in problem.precedence:
+            da, db = doing.get(a), doing.get(b)
+            if da is None or db is None:  # r may not do one of them: then neither
+                for lit in (da, db):
+                    if lit is not None:
+                        model.add(lit == 0)
+                continue
+            model.add(da == db)
+            model.add(rank_of(a) < rank_of(b)).only_enforce_if(da)
 
 
 def _limit_units(units: _Units, limit: float, n: int) -> float:

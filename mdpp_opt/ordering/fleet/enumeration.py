@@ -98,6 +98,7 @@ def greedy_fleet(problem: Problem) -> tuple[tuple[int, ...], ...] | None:
     if np.any(lengths > limits):
         return None
     remaining = [int(t) for t in problem.tasks]
+    rules = _GreedyRules(problem) if problem.precedence else None
     while remaining:
         best: tuple[tuple[float, ...], int, int, int] | None = None
         for task in remaining:
@@ -106,6 +107,8 @@ def greedy_fleet(problem: Problem) -> tuple[tuple[int, ...], ...] | None:
                 delta = cost[here[:-1], task] + cost[task, here[1:]] - cost[here[:-1], here[1:]]
                 grown = lengths[r] + delta
                 allowed = np.flatnonzero(grown <= limits[r])
+                if rules is not None:
+                    allowed = allowed[allowed >= rules.first_position(task, r, routes[r])]
                 if not len(allowed):
                     continue
                 position = int(allowed[np.argmin(delta[allowed])])
@@ -124,7 +127,46 @@ def greedy_fleet(problem: Problem) -> tuple[tuple[int, ...], ...] | None:
             - cost[routes[r][position], routes[r][position + 2]]
         )
         remaining.remove(task)
+        if rules is not None:
+            rules.placed(task, r)
     return tuple(tuple(route) for route in routes)
+
+
+class _GreedyRules:
+    """What precedence allows :func:`greedy_fleet`: a task only once its predecessors are
+    routed, after them; every task of a connected group of pairs on one route."""
+
+    def __init__(self, problem: Problem) -> None:
+        k = problem.size
+        self.before: list[list[int]] = [[] for _ in range(k)]
+        group = list(range(k))
+
+        def find(v: int) -> int:
+            while group[v] != v:
+                group[v] = group[group[v]]
+                v = group[v]
+            return v
+
+        for a, b in problem.precedence:
+            self.before[b].append(a)
+            group[find(a)] = find(b)
+        self.group = [find(v) for v in range(k)]
+        self.route_of: dict[int, int] = {}  # group -> the route that has its tasks
+
+    def first_position(self, task: int, r: int, route: list[int]) -> int:
+        """Least insertion position (after ``route[position]``) for ``task`` on route ``r``,
+        or ``len(route)`` when none is allowed."""
+        if self.route_of.get(self.group[task], r) != r:
+            return len(route)
+        if not self.before[task]:
+            return 0
+        where = {v: i for i, v in enumerate(route)}
+        if any(a not in where for a in self.before[task]):
+            return len(route)
+        return max(where[a] for a in self.before[task])
+
+    def placed(self, task: int, r: int) -> None:
+        self.route_of[self.group[task]] = r
 
 
 def stopped_result(
@@ -196,6 +238,32 @@ def _segment_lengths(problem: Problem, perms: np.ndarray) -> np.ndarray:
         limits = np.array([problem.limit(r) for r in range(m)]) * (1 + LIMIT_TOLERANCE)
         seg[seg > limits[None, :, None, None]] = np.inf
     return seg
+
+
+def _keeps_pairs(
+    perms: np.ndarray, cuts: np.ndarray, pairs: tuple[tuple[int, int], ...]
+) -> np.ndarray:
+    """``keeps[n, k]``: whether permutation ``n`` cut by ``cuts[k]`` keeps every pair ``(a,
+    b)``: ``a`` earlier in the permutation and no cut between them (one robot's segment)."""
+    position = np.empty_like(perms)
+    position[np.arange(len(perms))[:, None], np.searchsorted(_sorted_nodes(perms), perms)] = (
+        np.arange(perms.shape[1])
+    )
+    nodes = _sorted_nodes(perms)
+    inner = cuts[:, 1:-1]  # (K, m - 1)
+    keeps = np.ones((len(perms), len(cuts)), dtype=bool)
+    for a, b in pairs:
+        pa = position[:, np.searchsorted(nodes, a)]
+        pb = position[:, np.searchsorted(nodes, b)]
+        split = ((pa[:, None, None] < inner[None]) & (inner[None] <= pb[:, None, None])).any(
+            axis=2
+        )
+        keeps &= (pa < pb)[:, None] & ~split
+    return keeps
+
+
+def _sorted_nodes(perms: np.ndarray) -> np.ndarray:
+    return np.sort(perms[0])
 
 
 def _front(makespans: np.ndarray, totals: np.ndarray) -> np.ndarray:
@@ -281,6 +349,10 @@ def enumerate_fleet(
                 break
             part = cuts[lo : lo + chunk]
             lengths = seg[:, robots, part[:, :-1], part[:, 1:]]  # (N, K, m)
+            if problem.precedence:
+                lengths = np.where(
+                    _keeps_pairs(perms, part, problem.precedence)[:, :, None], lengths, np.inf
+                )
             totals = lengths.sum(axis=2).ravel()
             makespans = lengths.max(axis=2).ravel() if makespan_objective else totals
             block_least = float(makespans.min())

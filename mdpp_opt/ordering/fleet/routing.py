@@ -32,7 +32,7 @@ from mdpp_opt.ordering.fleet.objective import (
     unreachable_tasks,
     within_limits,
 )
-from mdpp_opt.ordering.fleet.search import greedy_routes, improve
+from mdpp_opt.ordering.fleet.search import greedy_routes, improve, polish_routes
 from mdpp_opt.ordering.lower_bound import bound_time
 from mdpp_opt.ordering.problem import MAKESPAN, ROUTING_RESOLUTION, Problem
 from mdpp_opt.ordering.result import (
@@ -43,7 +43,7 @@ from mdpp_opt.ordering.result import (
     Route,
     offered,
 )
-from mdpp_opt.ordering.routing import default_time_limit, routing
+from mdpp_opt.ordering.routing import add_precedence_dimension, default_time_limit, routing
 from mdpp_opt.ordering.stop import Stop
 from mdpp_opt.ordering.worker import run_cancellable
 
@@ -54,6 +54,10 @@ _TIMEOUT = routing_enums_pb2.RoutingSearchStatus.ROUTING_FAIL_TIMEOUT
 OR_TOOLS_SHARE = 0.15
 """Part of the search time OR-Tools gets for the first plan; our own search the rest. Its
 guided local search levels off early on a fleet (``benchmarks/results/fleet.txt``)."""
+
+PRECEDENCE_OR_TOOLS_SHARE = 0.7
+"""OR-Tools' part of the search time when there are precedence pairs: its local search keeps
+them and the fleet search does not run; the per-route polish gets the rest."""
 
 SPAN_COST = 100
 """Coefficient of the longest route (the distance dimension's global span) in OR-Tools' cost
@@ -147,9 +151,10 @@ def fleet_routing(
     best: list[list[Route] | None] = [None]
 
     def keep(routes: list[Route]) -> None:
-        """Offer ``routes`` if they are feasible in floats and better than the best so far."""
+        """Offer ``routes`` if they are feasible in floats (and keep every precedence pair)
+        and better than the best so far."""
         lengths = route_lengths(problem, routes)
-        if not within_limits(problem, lengths):
+        if not within_limits(problem, lengths) or not problem.respects(routes):
             return
         if best[0] is None or score(problem, lengths) < score(
             problem, route_lengths(problem, best[0])
@@ -158,13 +163,22 @@ def fleet_routing(
         if incumbent is not None:
             incumbent.offer(fleet_result(problem, routes))
 
-    first = first_routes(problem, search.share(OR_TOOLS_SHARE), keep)
+    # Precedence: the fleet search's moves do not keep pairs, so OR-Tools (which does) gets
+    # most of the time and each route is then polished and repaired (models/ordering_rules.md).
+    share = PRECEDENCE_OR_TOOLS_SHARE if problem.precedence else OR_TOOLS_SHARE
+    first = first_routes(problem, search.share(share), keep)
     if first is not None:
         keep(first)
     if best[0] is None:  # OR-Tools found none, or was stopped first: the greedy plan
         greedy = greedy_routes(problem, seed)
         if greedy is not None:
             keep(greedy)
+    if best[0] is None and problem.precedence:
+        from mdpp_opt.ordering.fleet.enumeration import greedy_fleet
+
+        greedy = greedy_fleet(problem)  # inserts each pair's tasks in order, on one route
+        if greedy is not None:
+            keep(list(greedy))
     if best[0] is None:
         raise InfeasibleLimits(
             "no plan that keeps every robot within its max_length was found in the time"
@@ -174,7 +188,10 @@ def fleet_routing(
         bound_stop = stop.until(time.monotonic() + bound_seconds).limited(None)
         total = float(route_lengths(problem, best[0]).sum())
         lower = fleet_lower_bound(problem, bound_stop, upper_total=total)
-    if not stop.requested:
+    if not stop.requested and problem.precedence:
+        if problem.symmetric:
+            keep(polish_routes(problem, best[0], search, seed=seed))
+    elif not stop.requested:
         keep(improve(problem, best[0], search, seed=seed, on_improvement=keep))
     routes = best[0]
     lengths = route_lengths(problem, routes)
@@ -214,6 +231,7 @@ def first_routes(
     model.SetArcCostEvaluatorOfAllVehicles(transit)
     capacities = [_capacity(problem.limit(r), scale, k) for r in range(m)]
     model.AddDimensionWithVehicleCapacity(transit, 0, capacities, True, "distance")
+    add_precedence_dimension(model, manager, problem.precedence, k)
     if problem.objective == MAKESPAN and m > 1:
         model.GetDimensionOrDie("distance").SetGlobalSpanCostCoefficient(SPAN_COST)
     params = pywrapcp.DefaultRoutingSearchParameters()
@@ -285,7 +303,7 @@ def _single_route(
     problem: Problem, stop: Stop, seed: int, incumbent: Incumbent | None, bound: bool
 ) -> OrderResult:
     """One robot without a limit: the single-route solver, its results as fleet results."""
-    single = Problem.single(problem.cost, problem.starts[0], problem.ends[0])
+    single = Problem.single(problem.cost, problem.starts[0], problem.ends[0], problem.precedence)
 
     class _AsFleet(Incumbent):
         def offer(self, result: OrderResult) -> None:

@@ -19,6 +19,10 @@ and ``c_r(S) = inf`` where it exceeds robot ``r``'s ``max_length``. The split be
 needs ``c_r``, so one robot's ``D_r`` table is alive at a time; the chosen subsets' orders
 are rebuilt afterwards by the same recurrence over each subset alone.
 
+**Precedence** (``models/ordering_rules.md``): ``D_r(S, j)`` exists only when ``S`` holds
+every predecessor of ``j`` (the subsets closed under predecessors), and ``c_r(S) = inf``
+when ``S`` holds one task of a pair but not the other (both go to one robot).
+
 **Split.** A fleet solution gives every robot a subset, the subsets partitioning ``T``, and
 replacing each route by the shortest over its subset shortens no key, so an optimum splits
 ``T`` into ``S_0 .. S_{m-1}`` and routes each by ``c_r``. With ``F_r(S)`` the best over the
@@ -111,7 +115,10 @@ def _paths(problem: Problem, start: int, tasks: np.ndarray, stop: Stop) -> np.nd
     c = problem.cost[np.ix_(tasks, tasks)]
     size = 1 << t
     table = np.full((size, t), np.inf)
-    table[1 << np.arange(t), np.arange(t)] = problem.cost[start, tasks]
+    needs = _needs(problem, tasks)
+    table[1 << np.arange(t), np.arange(t)] = np.where(
+        needs == 0, problem.cost[start, tasks], np.inf
+    )
     masks = np.arange(size, dtype=np.int64)
     popcount = np.zeros(size, dtype=np.int8)
     for bit in range(t):
@@ -121,9 +128,20 @@ def _paths(problem: Problem, start: int, tasks: np.ndarray, stop: Stop) -> np.nd
             return None
         in_layer = masks[popcount == layer]
         for j in range(t):
-            with_j = in_layer[(in_layer >> j) & 1 == 1]
+            with_j = in_layer[((in_layer >> j) & 1 == 1) & (in_layer & needs[j] == needs[j])]
             table[with_j, j] = (table[with_j ^ (1 << j)] + c[:, j]).min(axis=1)
     return table
+
+
+def _needs(problem: Problem, tasks: np.ndarray) -> np.ndarray:
+    """Per task of ``tasks``, the bit mask of its predecessors among them (precedence:
+    ``D(S, j)`` exists only when ``S`` holds every predecessor of ``j``)."""
+    local = {int(v): i for i, v in enumerate(tasks)}
+    needs = np.zeros(len(tasks), dtype=np.int64)
+    for a, b in problem.precedence:
+        if a in local and b in local:
+            needs[local[b]] |= 1 << local[a]
+    return needs
 
 
 def _route_costs(problem: Problem, r: int, stop: Stop) -> np.ndarray | None:
@@ -134,6 +152,12 @@ def _route_costs(problem: Problem, r: int, stop: Stop) -> np.ndarray | None:
         return None
     costs = (table + problem.cost[tasks, end]).min(axis=1)
     costs[0] = problem.cost[start, end]
+    if problem.precedence:
+        # One robot does both tasks of a pair: a subset with only one of them is no route.
+        local = {int(v): i for i, v in enumerate(tasks)}
+        masks = np.arange(len(costs), dtype=np.int64)
+        for a, b in problem.precedence:
+            costs[((masks >> local[a]) & 1) != ((masks >> local[b]) & 1)] = np.inf
     costs[costs > problem.limit(r) * (1 + LIMIT_TOLERANCE)] = np.inf
     return costs
 
