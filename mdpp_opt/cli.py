@@ -488,6 +488,7 @@ def _stop_on_interrupt(incumbent: Incumbent, request: StopRequest) -> Iterator[N
 def format_summary(instance: Instance, plan: object) -> str:
     """The human summary of a plan: length, bound and gap, order, status, timings."""
     from mdpp_opt.plan import FleetPlan, Plan
+    from mdpp_opt.rules import rules_note
 
     if isinstance(plan, FleetPlan):
         return format_fleet_summary(instance, plan)
@@ -495,24 +496,26 @@ def format_summary(instance: Instance, plan: object) -> str:
     where = _where_planned(instance)
     lines = [
         f"instance  {plan.instance}  ({len(instance.tasks)} tasks, "
-        f"{where}{', closed tour' if instance.closed else ''})",
+        f"{where}{', closed tour' if instance.closed else ''}{rules_note(instance)})",
         f"solver    {plan.solver}  status {plan.status}",
     ]
     length = f"length    {plan.length:.6g}"
     if plan.lower_bound is not None and plan.gap is not None:
         length += f"  (lower bound {plan.lower_bound:.6g}, gap {100 * plan.gap:.2f}%)"
     lines.append(length)
-    lines.append(f"order     {_format_order(instance, plan.order)}")
+    lines.append(f"order     {_format_order(instance, plan.order, end_any=plan.end_any)}")
     lines.append(_format_timings(plan.timings))
     return "\n".join(lines)
 
 
 def format_fleet_summary(instance: Instance, plan: FleetPlan) -> str:
     """A fleet plan's summary: the objective's value with its bound, then one line per robot."""
+    from mdpp_opt.rules import rules_note
+
     robots = len(instance.robots)
     lines = [
         f"instance  {plan.instance}  ({len(instance.tasks)} tasks, {robots} robot"
-        f"{'s' if robots != 1 else ''}, {_where_planned(instance)})",
+        f"{'s' if robots != 1 else ''}, {_where_planned(instance)}{rules_note(instance)})",
         f"solver    {plan.solver}  status {plan.status}  objective {plan.objective}",
     ]
     figures = f"makespan  {plan.makespan:.6g}  total {plan.length:.6g}"
@@ -527,7 +530,7 @@ def format_fleet_summary(instance: Instance, plan: FleetPlan) -> str:
         limit = "" if robot.max_length is None else f" of {robot.max_length:.6g}"
         lines.append(
             f"  {robot.id:<{width}}  {route.length:10.6g}{limit}  {len(route.order)} tasks: "
-            f"{_format_order(instance, route.order, shown=12)}"
+            f"{_format_order(instance, route.order, shown=12, end_any=route.end_any)}"
         )
     lines.append(_format_timings(plan.timings))
     return "\n".join(lines)
@@ -547,7 +550,9 @@ def _where_planned(instance: Instance) -> str:
     return f"map {instance.grid.name}" + (f" and {where}" if instance.obstacles else "")
 
 
-def _format_order(instance: Instance, order: Sequence[int], shown: int = 24) -> str:
+def _format_order(
+    instance: Instance, order: Sequence[int], shown: int = 24, end_any: bool = False
+) -> str:
     def name(i: int) -> str:
         label = instance.tasks[i].id
         return label if label is not None else str(i)
@@ -555,7 +560,7 @@ def _format_order(instance: Instance, order: Sequence[int], shown: int = 24) -> 
     names = [name(i) for i in order]
     if len(names) > shown:
         names = [*names[: shown - 4], f"... ({len(order) - shown + 1} more) ...", *names[-3:]]
-    return " -> ".join(["start", *names, "end"])
+    return " -> ".join(["start", *names] + ([] if end_any else ["end"]))
 
 
 def run_matrix(args: argparse.Namespace) -> int:

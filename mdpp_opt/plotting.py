@@ -590,6 +590,19 @@ def _draw_terminals(ax: object, instance: Instance, style: _Style) -> list[objec
         linestyle="",
         zorder=8,
     )
+    if instance.end_any:  # no end to draw: the route stops at its last task
+        return [
+            Line2D(
+                [],
+                [],
+                marker="s",
+                color=_START,
+                markeredgecolor="black",
+                linestyle="",
+                markersize=7,
+                label="start (end: any, the route stops at its last task)",
+            )
+        ]
     ax.plot(  # type: ignore[attr-defined]
         [ex],
         [ey],

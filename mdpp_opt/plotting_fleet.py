@@ -159,11 +159,12 @@ def _draw_robots(
     shapes = set()
     handles: list[object] = []
     for r, robot in enumerate(instance.robots):
-        ends = (
-            [("*", robot.start, 1.3)]
-            if robot.closed
-            else [("s", robot.start, 1.0), ("D", robot.end, 1.0)]
-        )
+        if robot.end_any:  # no end to draw: the route stops at its last task
+            ends = [("s", robot.start, 1.0)]
+        elif robot.closed:
+            ends = [("*", robot.start, 1.3)]
+        else:
+            ends = [("s", robot.start, 1.0), ("D", robot.end, 1.0)]
         for shape, (x, y), scale in ends:
             shapes.add(shape)
             ax.plot(  # type: ignore[attr-defined]

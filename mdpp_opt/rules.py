@@ -64,6 +64,24 @@ def ordering_problem(instance: Instance, cost: np.ndarray) -> Problem:
     return Problem.single(cost, 0, cost.shape[0] - 1, precedence_nodes(instance))
 
 
+def rules_note(instance: Instance) -> str:
+    """``, end any, 3 precedence pairs``: the rules as the summary's instance line names
+    them (empty without rules). A fleet names how many robots end anywhere."""
+    notes = []
+    if instance.fleet:
+        free = sum(robot.end_any for robot in instance.robots)
+        if free:
+            notes.append(
+                f"{free} ending at their last task" if free > 1 else "1 ending at its last task"
+            )
+    elif instance.end_any:
+        notes.append("end any: stops at its last task")
+    pairs = len(instance.precedence)
+    if pairs:
+        notes.append(f"{pairs} precedence pair{'s' if pairs != 1 else ''}")
+    return "".join(f", {note}" for note in notes)
+
+
 def precedence_nodes(instance: Instance) -> tuple[tuple[int, int], ...]:
     """The instance's precedence pairs as terminal (node) indices."""
     first = instance.first_task()

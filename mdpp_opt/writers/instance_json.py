@@ -35,8 +35,10 @@ def instance_to_dict(instance: Instance, base: Path | None = None) -> dict[str, 
     if instance.robot_radius:
         data["robot_radius"] = instance.robot_radius
     data["start"] = list(instance.start)
-    data["end"] = list(instance.end)
+    data["end"] = "any" if instance.end_any else list(instance.end)
     data["tasks"] = [_task(task) for task in instance.tasks]
+    if instance.precedence:
+        data["precedence"] = [list(pair) for pair in instance.precedence]
     return data
 
 
@@ -88,8 +90,10 @@ def instance_to_json(instance: Instance, base: Path | None = None) -> str:
             f"    {json.dumps(task)}{',' if i < len(tasks) - 1 else ''}"
             for i, task in enumerate(tasks)
         )
-        lines.append("  ]")
+        lines.append("  ]" + ("," if "precedence" in data else ""))
     else:
-        lines.append('  "tasks": []')
+        lines.append('  "tasks": []' + ("," if "precedence" in data else ""))
+    if "precedence" in data:
+        lines.append(f'  "precedence": {json.dumps(data["precedence"])}')
     lines.append("}")
     return "\n".join(lines) + "\n"

@@ -94,8 +94,10 @@ def plan_waypoints(plan: Plan, instance: Instance) -> tuple[Waypoint, ...]:
             f"plan order {list(plan.order)} does not visit the instance's "
             f"{len(instance.tasks)} tasks once each"
         )
-    points = [instance.tasks[i].xy for i in plan.order] + [instance.end]
-    return route_waypoints(plan.order, plan.legs, points)
+    points = [instance.tasks[i].xy for i in plan.order]
+    if not plan.end_any:
+        points.append(instance.end)
+    return route_waypoints(plan.order, plan.legs, points, end_any=plan.end_any)
 
 
 def fleet_plan_to_nav2(plan: FleetPlan, instance: Instance) -> list[tuple[str, str]]:
@@ -118,8 +120,10 @@ def fleet_plan_to_nav2(plan: FleetPlan, instance: Instance) -> list[tuple[str, s
         )
     files = []
     for robot, route in zip(instance.robots, plan.routes, strict=True):
-        points = [instance.tasks[i].xy for i in route.order] + [robot.end]
-        waypoints = route_waypoints(route.order, route.legs, points)
+        points = [instance.tasks[i].xy for i in route.order]
+        if not route.end_any:
+            points.append(robot.end)
+        waypoints = route_waypoints(route.order, route.legs, points, end_any=route.end_any)
         files.append((robot.id, waypoints_to_yaml(waypoints, f"{instance.name}, {robot.name}")))
     return files
 
@@ -147,7 +151,7 @@ def robot_file_names(path: str, robots: Sequence[str]) -> list[str]:
 
 
 def route_waypoints(
-    order: Sequence[int], legs: Sequence[Leg], points: Sequence[Point]
+    order: Sequence[int], legs: Sequence[Leg], points: Sequence[Point], *, end_any: bool = False
 ) -> tuple[Waypoint, ...]:
     """Waypoints of one route: each stop after the start, with its leaving (end: arriving) yaw.
 
@@ -160,6 +164,9 @@ def route_waypoints(
         its from-stop, so stop ``k`` (0-based, after the start) is where leg ``k + 1`` begins.
     points
         The position of each stop after the start (the tasks in ``order``, then the end).
+    end_any
+        The route ends at its last task (``"end": "any"``): ``len(order)`` legs and no end
+        stop; the last task keeps the heading it arrives with, as an end does.
 
     Notes
     -----
@@ -169,7 +176,7 @@ def route_waypoints(
     no movement after it (tasks at the end point) keeps the heading it arrived with, as the end
     does; a route that never moves faces yaw 0.
     """
-    _check_legs(order, legs)
+    _check_legs(order, legs, end_any)
     if len(points) != len(legs):
         raise ValueError(f"{len(points)} stop positions for {len(legs)} legs")
     first = [_first_heading(leg.path) for leg in legs]
@@ -201,7 +208,8 @@ def waypoints_to_yaml(waypoints: Sequence[Waypoint], name: str | None = None) ->
             f"# mdpp-opt route for {json.dumps(name)}: tasks in visiting order, then the end "
             "(frame map, orientation [w, x, y, z])"
         )
-    lines.append("waypoints:")
+    # No stop at all: a robot of "end": "any" without tasks stays where it is.
+    lines.append("waypoints:" if waypoints else "waypoints: {}")
     for i, waypoint in enumerate(waypoints):
         pose = _numbers((waypoint.x, waypoint.y, 0.0))
         orientation = _numbers(waypoint.quaternion)
@@ -209,9 +217,10 @@ def waypoints_to_yaml(waypoints: Sequence[Waypoint], name: str | None = None) ->
     return "\n".join(lines) + "\n"
 
 
-def _check_legs(order: Sequence[int], legs: Sequence[Leg]) -> None:
-    """Refuse legs that are not the chain start -> order... -> end (e.g. a plan read without)."""
-    stops: list[Stop] = ["start", *order, "end"]
+def _check_legs(order: Sequence[int], legs: Sequence[Leg], end_any: bool = False) -> None:
+    """Refuse legs that are not the chain start -> order... -> end (e.g. a plan read without);
+    with ``end_any`` the chain stops at the last task."""
+    stops: list[Stop] = ["start", *order] if end_any else ["start", *order, "end"]
     chain = [(leg.origin, leg.target) for leg in legs]
     expected = list(itertools.pairwise(stops))
     if chain != expected:

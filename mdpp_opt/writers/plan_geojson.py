@@ -124,15 +124,18 @@ def terminal_features(
 ) -> list[dict[str, Any]]:
     """Start, tasks in file order, end; with ``order``, each carries its visit ``rank``.
 
-    A fleet's terminals are each robot's ``start`` (with its ``robot`` id and ``max_length``)
-    and, for an open route, its ``end``, then the tasks.
+    A fleet's terminals are each robot's ``start`` (with its ``robot`` id and ``max_length``,
+    and ``"end": "any"`` when it says so) and, for a route with a fixed end elsewhere, its
+    ``end``, then the tasks. A route of ``"end": "any"`` has no end Point.
     """
     if instance.fleet:
         features = []
         for robot in instance.robots:
             limit = {} if robot.max_length is None else {"max_length": robot.max_length}
+            if robot.end_any:
+                limit["end"] = "any"  # no end Point: the route ends at its last task
             features.append(_point(robot.start, {"role": "start", "robot": robot.id, **limit}))
-            if not robot.closed:
+            if not robot.closed and not robot.end_any:
                 features.append(_point(robot.end, {"role": "end", "robot": robot.id}))
         for i, task in enumerate(instance.tasks):
             properties = {"role": "task", "index": i}
@@ -156,7 +159,7 @@ def terminal_features(
         if i in ranks:
             properties["rank"] = ranks[i]
         features.append(point(task.xy, properties))
-    if not instance.closed:
+    if not instance.closed and not instance.end_any:
         features.append(
             point(instance.end, {"role": "end", **({"rank": last} if order is not None else {})})
         )
@@ -171,6 +174,10 @@ def _collection(
         properties["objective"] = instance.objective
     if instance.robot_radius:
         properties["robot_radius"] = instance.robot_radius
+    if instance.end_any:
+        properties["end"] = "any"
+    if instance.precedence:
+        properties["precedence"] = [list(pair) for pair in instance.precedence]
     if instance.grid is not None:
         from mdpp_opt.writers.instance_json import map_path
 
