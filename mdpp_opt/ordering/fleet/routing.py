@@ -55,9 +55,13 @@ OR_TOOLS_SHARE = 0.15
 """Part of the search time OR-Tools gets for the first plan; our own search the rest. Its
 guided local search levels off early on a fleet (``benchmarks/results/fleet.txt``)."""
 
-PRECEDENCE_OR_TOOLS_SHARE = 0.7
+PRECEDENCE_OR_TOOLS_SHARE = 0.4
 """OR-Tools' part of the search time when there are precedence pairs: its local search keeps
 them and the fleet search does not run; the per-route polish gets the rest."""
+
+GROUP_SHARE = 0.6
+"""With precedence pairs, the part of the time after OR-Tools that the group moves
+(:mod:`~mdpp_opt.ordering.fleet.group_search`) may take before the per-route polish."""
 
 SPAN_COST = 100
 """Coefficient of the longest route (the distance dimension's global span) in OR-Tools' cost
@@ -189,8 +193,12 @@ def fleet_routing(
         total = float(route_lengths(problem, best[0]).sum())
         lower = fleet_lower_bound(problem, bound_stop, upper_total=total)
     if not stop.requested and problem.precedence:
-        if problem.symmetric:
-            keep(polish_routes(problem, best[0], search, seed=seed))
+        from mdpp_opt.ordering.fleet.group_search import relocate_groups
+
+        keep(relocate_groups(problem, best[0], search.share(GROUP_SHARE), seed=seed))
+        if problem.symmetric and not stop.requested:
+            keep(polish_routes(problem, best[0], search.share(0.7), seed=seed))
+            keep(relocate_groups(problem, best[0], search, seed=seed))
     elif not stop.requested:
         keep(improve(problem, best[0], search, seed=seed, on_improvement=keep))
     routes = best[0]
