@@ -158,6 +158,9 @@ def enumerate_orders(
                 stopped = True
                 break
     if stopped:
+        if not best_sequence:  # every order scored so far broke a pair: the greedy route
+            best_sequence = problem.nearest_neighbour()
+            best_length = problem.length(best_sequence)
         return offered(OrderResult.single(best_sequence, best_length, FEASIBLE), incumbent)
     return offered(
         OrderResult.single(best_sequence, best_length, OPTIMAL, lower_bound=best_length),

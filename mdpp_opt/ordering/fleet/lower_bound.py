@@ -80,9 +80,11 @@ def single_task_bound(problem: Problem) -> float:
     ``inf``, not ``0``, marking the missing ones, so no distance comes out longer than a path
     over the costs.
     """
-    from scipy.sparse.csgraph import csgraph_from_dense, dijkstra
+    from scipy.sparse.csgraph import dijkstra
 
-    graph = csgraph_from_dense(problem.cost, null_value=np.inf)
+    from mdpp_opt.ordering.fleet.objective import route_graph
+
+    graph = route_graph(problem)  # no arc out of an open route's end, as the closure
     starts = np.asarray(problem.starts)
     ends = np.asarray(problem.ends)
     out_of = dijkstra(graph, indices=starts)  # (m, k): from each robot's start

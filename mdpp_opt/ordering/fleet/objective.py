@@ -125,19 +125,27 @@ def metric_closure(problem: Problem) -> np.ndarray:
     arcs (a depot's copies, duplicate points) stay arcs: scipy reads a
     zero of a dense matrix as "no arc", so the graph marks missing arcs by ``inf`` instead.
     """
-    from scipy.sparse.csgraph import csgraph_from_dense, shortest_path
+    from scipy.sparse.csgraph import shortest_path
 
-    # A dense matrix's zeros are no arcs to csgraph: robots at one depot (copies of a point,
-    # joined at cost 0) would be 2 d apart. Only an infinite cost is no arc here.
-    # No route leaves an open route's end (a dummy end of "end": "any" is reached at cost 0
-    # from everywhere, and a way through it would make every closure distance 0).
+    return shortest_path(route_graph(problem), method="D" if problem.size > 400 else "FW")
+
+
+def route_graph(problem: Problem) -> object:
+    """The costs as a scipy sparse graph of the arcs a route may use.
+
+    A dense matrix's zeros are no arcs to csgraph: robots at one depot (copies of a point,
+    joined at cost 0) would be 2 d apart, so only an infinite cost is no arc here. No route
+    leaves an open route's end: those arcs are left out (a dummy end of ``"end": "any"`` is
+    reached at cost 0 from everywhere, and a way through it would make every distance 0).
+    """
+    from scipy.sparse.csgraph import csgraph_from_dense
+
     cost = problem.cost
     sinks = sorted(set(problem.ends) - set(problem.starts))
     if sinks:
         cost = cost.copy()
         cost[sinks, :] = np.inf
-    graph = csgraph_from_dense(cost, null_value=np.inf)
-    return shortest_path(graph, method="D" if problem.size > 400 else "FW")
+    return csgraph_from_dense(cost, null_value=np.inf)
 
 
 def reach(problem: Problem, closure: np.ndarray | None = None) -> np.ndarray:
