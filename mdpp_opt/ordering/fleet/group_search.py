@@ -5,7 +5,9 @@ of its own); all of a group's tasks must be on one route. One move takes a group
 and inserts its tasks into any route (its own included), one at a time in an order that keeps
 its pairs (each task by cheapest insertion after every predecessor already placed), and keeps
 the result when it improves the objective's key within every limit. Sweeps over the groups in
-random order repeat until none improves or the stop comes. See ``models/ordering_rules.md``.
+random order repeat until none improves (:func:`relocate_groups`); :func:`improve_groups`
+then kicks (a few groups out and back in) and searches again until the stop. See
+``models/ordering_rules.md``.
 """
 
 from __future__ import annotations
@@ -66,6 +68,90 @@ def _insert(
         route.insert(lo + p + 1, task)
         added += float(delta[p])
     return route, added
+
+
+def improve_groups(
+    problem: Problem, routes: Sequence[Route], stop: Stop, *, seed: int = 0
+) -> list[Route]:
+    """Iterated group search until ``stop``: :func:`relocate_groups` to a local optimum, then
+    over and over a kick (a few random groups taken out and put back, each where it serves
+    the key best) and the local search again, keeping the best routes.
+
+    Parameters
+    ----------
+    problem, routes, stop, seed
+        As for :func:`relocate_groups`; the kicks draw from ``seed`` too. With a
+        ``solution_limit``, that many kicks at most.
+
+    Returns
+    -------
+    list of tuple of int
+        Routes never worse than ``routes`` in the objective's key, keeping every pair and limit.
+    """
+    rng = np.random.default_rng(seed)
+    best = relocate_groups(problem, routes, stop, seed=seed)
+    best_key = _key(problem, best)
+    current, current_key = best, best_key
+    all_groups = groups(problem)
+    kicks = 0
+    while not stop.expired() and len(all_groups) > 1:
+        if stop.solution_limit is not None and kicks >= stop.solution_limit:
+            break
+        kicks += 1
+        count = int(rng.integers(1, max(2, len(all_groups) // 4) + 1))
+        picked = [all_groups[int(i)] for i in rng.choice(len(all_groups), count, replace=False)]
+        kicked = _reinsert(problem, current, picked, rng)
+        if kicked is None:
+            continue
+        trial = relocate_groups(problem, kicked, stop, seed=int(rng.integers(2**31)))
+        trial_key = _key(problem, trial)
+        if trial_key < best_key:
+            best, best_key = trial, trial_key
+        # Accept a trial no worse than the current routes (ties too: they move the search on).
+        if trial_key <= current_key:
+            current, current_key = trial, trial_key
+        else:
+            current, current_key = best, best_key
+    return best
+
+
+def _key(problem: Problem, routes: Sequence[Route]) -> tuple[float, ...]:
+    return score(problem, np.array([problem.length(route) for route in routes]))
+
+
+def _reinsert(
+    problem: Problem,
+    routes: Sequence[Route],
+    picked: list[list[int]],
+    rng: np.random.Generator,
+) -> list[Route] | None:
+    """``routes`` with the groups ``picked`` taken out and put back one by one (random order),
+    each into the route where the key is best; ``None`` when one fits no route's limit."""
+    out = set().union(*picked)
+    current = [[v for v in route if v not in out] for route in routes]
+    lengths = np.array([problem.length(route) for route in current])
+    limits = np.array([problem.limit(r) for r in range(problem.route_count)])
+    limits = limits * (1 + LIMIT_TOLERANCE)
+    before: dict[int, list[int]] = {}
+    for a, b in problem.precedence:
+        before.setdefault(b, []).append(a)
+    for g in rng.permutation(len(picked)):
+        group = picked[int(g)]
+        choice: tuple[tuple[float, ...], int, list[int], float] | None = None
+        for q in range(problem.route_count):
+            grown, added = _insert(problem.cost, current[q], group, before)
+            if lengths[q] + added > limits[q]:
+                continue
+            trial = lengths.copy()
+            trial[q] += added
+            key = score(problem, trial)
+            if choice is None or key < choice[0]:
+                choice = (key, q, grown, lengths[q] + added)
+        if choice is None:
+            return None
+        _, q, grown, new_length = choice
+        current[q], lengths[q] = grown, new_length
+    return [tuple(route) for route in current]
 
 
 def relocate_groups(

@@ -193,12 +193,13 @@ def fleet_routing(
         total = float(route_lengths(problem, best[0]).sum())
         lower = fleet_lower_bound(problem, bound_stop, upper_total=total)
     if not stop.requested and problem.precedence:
-        from mdpp_opt.ordering.fleet.group_search import relocate_groups
+        from mdpp_opt.ordering.fleet.group_search import improve_groups
 
-        keep(relocate_groups(problem, best[0], search.share(GROUP_SHARE), seed=seed))
+        keep(improve_groups(problem, best[0], search.share(GROUP_SHARE), seed=seed))
         if problem.symmetric and not stop.requested:
-            keep(polish_routes(problem, best[0], search.share(0.7), seed=seed))
-            keep(relocate_groups(problem, best[0], search, seed=seed))
+            keep(polish_routes(problem, best[0], search.share(0.5), seed=seed))
+        if not stop.requested:
+            keep(improve_groups(problem, best[0], search, seed=seed + 1))
     elif not stop.requested:
         keep(improve(problem, best[0], search, seed=seed, on_improvement=keep))
     routes = best[0]
