@@ -202,3 +202,40 @@ def test_problem_refuses_bad_pairs(pairs: list[tuple[int, int]], message: str) -
     cost = np.ones((6, 6))
     with pytest.raises(SolverError, match=message):
         Problem.single(cost, 0, 1, pairs)
+
+
+@pytest.mark.parametrize("symmetric", [True, False])
+def test_pair_polish_keeps_pairs_and_never_lengthens(symmetric: bool) -> None:
+    from mdpp_opt.ordering.pair_polish import polish_keeping_pairs
+
+    rng = np.random.default_rng(5)
+    for seed in range(6):
+        problem = rules_problem(seed, 30, ("open",), 25)
+        cost = problem.cost if symmetric else problem.cost * rng.uniform(1, 2, problem.cost.shape)
+        problem = Problem.single(cost, problem.start, problem.end, problem.precedence)
+        start = repair(
+            (problem.start, *map(int, rng.permutation(problem.tasks)), problem.end),
+            problem.precedence,
+        )
+        polished = polish_keeping_pairs(problem, start, Stop().limited(30), seed=seed)
+        assert polished[0] == start[0] and polished[-1] == start[-1]
+        assert sorted(polished) == sorted(start)
+        assert problem.respects(polished)
+        # From a random order a local search always finds something (30 tasks).
+        assert problem.length(polished) < problem.length(start) - 1e-9
+
+
+def test_group_search_keeps_groups_on_one_route() -> None:
+    from mdpp_opt.ordering.fleet.enumeration import greedy_fleet
+    from mdpp_opt.ordering.fleet.group_search import groups, improve_groups
+
+    problem = rules_problem(6, 20, ("any", "closed", "open"), 12, TOTAL)
+    start = greedy_fleet(problem)
+    assert start is not None and problem.respects(start)
+    better = improve_groups(problem, start, Stop().limited(20), seed=1)
+    assert problem.respects(better)
+    assert sorted(v for r in better for v in r[1:-1]) == sorted(map(int, problem.tasks))
+    total = sum(problem.length(r) for r in better)
+    assert total <= sum(problem.length(r) for r in start) + 1e-9
+    for group in groups(problem):
+        assert len({next(i for i, r in enumerate(better) if v in r) for v in group}) == 1

@@ -64,6 +64,13 @@ good and the merged polish runs need the time to reach the optimum."""
 
 POLISH_SMALL_MAX_NODES = 200
 
+PAIR_POLISH_SHARE = 0.6
+"""With precedence pairs, the pair-keeping polish's part of the search time (OR-Tools, whose
+local search under the pairs' constraints is slow, the rest first)."""
+
+KICKS_PER_SOLUTION = 10
+"""Kicks of the pair-keeping polish per solution of a ``solution_limit`` (repeatable runs)."""
+
 BOUND_SHARE = 0.25
 """Most of a caller's time limit the lower bound may take (so ``--time-limit`` bounds the whole
 ordering phase); without a limit the bound gets :func:`~mdpp_opt.ordering.lower_bound.bound_time`
@@ -143,7 +150,9 @@ def routing(
     if trivial is not None:
         return offered(trivial, incumbent)
     k = problem.size
-    polishing = polish and problem.polishable
+    # Precedence: the pair-keeping polish (any costs, any size) instead of the compiled one.
+    pair_polishing = polish and bool(problem.precedence) and len(problem.tasks) > 2
+    polishing = polish and problem.polishable and not problem.precedence
     if polishing:
         polish_kernel.warm_up()  # compiles (first run) or loads while OR-Tools searches
     bound_seconds = bound_time(k) if bound else 0.0
@@ -157,7 +166,9 @@ def routing(
     # (:func:`_polish_keeping_pairs`).
     regions = k >= LNS_MIN_NODES and problem.symmetric and not problem.precedence
     share = POLISH_SHARE_SMALL if k <= POLISH_SMALL_MAX_NODES else POLISH_SHARE
-    or_tools = search.share(1.0 - share) if polishing else search
+    if pair_polishing:
+        share = PAIR_POLISH_SHARE
+    or_tools = search.share(1.0 - share) if polishing or pair_polishing else search
 
     def offer(route: Route, length: float) -> None:
         if incumbent is not None:
@@ -166,7 +177,7 @@ def routing(
     sequence = first_route(problem, or_tools, regions=regions, incumbent=incumbent)
     if regions and not stop.requested:
         sequence = _improve_by_regions(problem, sequence, or_tools, seed, offer)
-    if polishing and not stop.requested and problem.precedence:
+    if pair_polishing and not stop.requested:
         sequence = _polish_keeping_pairs(problem, sequence, search, seed, offer)
     elif polishing and not stop.requested:
         sequence = polish_portfolio(
@@ -330,14 +341,13 @@ def _polish_keeping_pairs(
     seed: int,
     offer: Callable[[Route, float], None],
 ) -> Route:
-    """One polish run from OR-Tools' route, kept only if it keeps every precedence pair or
-    its repair (:func:`~mdpp_opt.ordering.rules.repair`) is still shorter than the route."""
-    from mdpp_opt.ordering.polish import polish
-    from mdpp_opt.ordering.rules import repair
+    """The pair-keeping polish (:mod:`~mdpp_opt.ordering.pair_polish`) from OR-Tools' route,
+    until ``stop``; with a ``solution_limit``, :data:`KICKS_PER_SOLUTION` kicks per solution."""
+    from mdpp_opt.ordering.pair_polish import polish_keeping_pairs
 
-    polished = polish(problem, sequence, stop, seed=seed)
-    if not problem.respects(polished):
-        polished = repair(polished, problem.precedence)
+    if stop.solution_limit is not None:
+        stop = stop.untimed().limited(KICKS_PER_SOLUTION * stop.solution_limit)
+    polished = polish_keeping_pairs(problem, sequence, stop, seed=seed)
     if problem.length(polished) < problem.length(sequence):
         offer(polished, problem.length(polished))
         return polished

@@ -32,7 +32,7 @@ from mdpp_opt.ordering.fleet.objective import (
     unreachable_tasks,
     within_limits,
 )
-from mdpp_opt.ordering.fleet.search import greedy_routes, improve, polish_routes
+from mdpp_opt.ordering.fleet.search import greedy_routes, improve
 from mdpp_opt.ordering.lower_bound import bound_time
 from mdpp_opt.ordering.problem import MAKESPAN, ROUTING_RESOLUTION, Problem
 from mdpp_opt.ordering.result import (
@@ -196,8 +196,8 @@ def fleet_routing(
         from mdpp_opt.ordering.fleet.group_search import improve_groups
 
         keep(improve_groups(problem, best[0], search.share(GROUP_SHARE), seed=seed))
-        if problem.symmetric and not stop.requested:
-            keep(polish_routes(problem, best[0], search.share(0.5), seed=seed))
+        if not stop.requested:
+            keep(_polish_keeping_pairs(problem, best[0], search.share(0.5), seed))
         if not stop.requested:
             keep(improve_groups(problem, best[0], search, seed=seed + 1))
     elif not stop.requested:
@@ -208,6 +208,26 @@ def fleet_routing(
     proven = lower is not None and value - lower <= 1e-9 * max(1.0, abs(value))
     result = fleet_result(problem, routes, OPTIMAL if proven else FEASIBLE, lower_bound=lower)
     return offered(result, incumbent)
+
+
+def _polish_keeping_pairs(
+    problem: Problem, routes: list[Route], stop: Stop, seed: int
+) -> list[Route]:
+    """Each route shortened by the pair-keeping polish (:mod:`~mdpp_opt.ordering.
+    pair_polish`), the routes sharing the time; a shorter route keeps its limit and lowers
+    neither objective."""
+    from mdpp_opt.ordering.pair_polish import polish_keeping_pairs
+
+    out = list(routes)
+    order = [r for r in range(len(out)) if len(out[r]) > 4]
+    for position, r in enumerate(order):
+        if stop.requested:
+            break
+        route_stop = stop.share(1.0 / (len(order) - position))
+        if stop.solution_limit is not None:
+            route_stop = stop.untimed().limited(stop.solution_limit)
+        out[r] = polish_keeping_pairs(problem, out[r], route_stop, seed=seed + r)
+    return out
 
 
 def first_routes(
