@@ -24,7 +24,6 @@ from mdpp_opt.ordering.polish import polish
 from mdpp_opt.ordering.portfolio import polish_lanes
 from mdpp_opt.ordering.problem import MAKESPAN, Problem
 from mdpp_opt.ordering.result import Route
-from mdpp_opt.ordering.rules import repair
 from mdpp_opt.ordering.stop import Stop
 
 BATCH_SECONDS = 0.05
@@ -271,9 +270,7 @@ def polish_routes(
     """Each route through its own nodes shortened by the single-route polish
     (:func:`~mdpp_opt.ordering.polish.polish`; symmetric costs, routes of 8 nodes or more).
 
-    A shorter route never raises the makespan or the total and keeps its limit. Precedence
-    pairs broken by the polish are repaired (:func:`~mdpp_opt.ordering.rules.repair`), and a
-    repaired route that is no shorter leaves the route as it was. With a
+    A shorter route never raises the makespan or the total and keeps its limit. With a
     ``solution_limit`` each route gets :data:`POLISH_KICKS` kicks; else the routes share the
     time left, the longest first.
     """
@@ -300,21 +297,9 @@ def polish_routes(
             route_stop = stop.untimed().limited(POLISH_KICKS)
         else:
             route_stop = stop.share(1.0 / (len(order) - position)).limited(None)
-        better = tuple(nodes[i] for i in polish(sub, local, route_stop, seed=seed + r))
-        if problem.precedence and not problem.respects([better]):
-            # The polish moves any task anywhere: put each pair back in order, and keep the
-            # repaired route only when it is still shorter (models/ordering_rules.md).
-            better = repair(better, _pairs_within(problem, better))
-            if problem.length(better) >= problem.length(route):
-                better = route
-        polished[r] = better
+        better = polish(sub, local, route_stop, seed=seed + r)
+        polished[r] = tuple(nodes[i] for i in better)
     return polished
-
-
-def _pairs_within(problem: Problem, route: Route) -> list[tuple[int, int]]:
-    """The precedence pairs whose tasks are both on ``route``."""
-    on = set(route)
-    return [(a, b) for a, b in problem.precedence if a in on and b in on]
 
 
 def _key(problem: Problem, routes: Sequence[Route]) -> tuple[float, ...]:
