@@ -162,8 +162,8 @@ def routing(
     else:
         search = stop.or_within(default_time_limit(k))
     # Precedence: the region search and the merged polish move tasks anywhere, so they are
-    # left out; OR-Tools keeps the pairs itself, and one polish run is repaired or refused
-    # (:func:`_polish_keeping_pairs`).
+    # left out; OR-Tools keeps the pairs itself, and the pair-keeping polish
+    # (:func:`_polish_keeping_pairs`) takes the rest of the time.
     regions = k >= LNS_MIN_NODES and problem.symmetric and not problem.precedence
     share = POLISH_SHARE_SMALL if k <= POLISH_SMALL_MAX_NODES else POLISH_SHARE
     if pair_polishing:

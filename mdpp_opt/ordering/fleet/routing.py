@@ -167,8 +167,8 @@ def fleet_routing(
         if incumbent is not None:
             incumbent.offer(fleet_result(problem, routes))
 
-    # Precedence: the fleet search's moves do not keep pairs, so OR-Tools (which does) gets
-    # most of the time and each route is then polished and repaired (models/ordering_rules.md).
+    # Precedence: the compiled fleet search's moves do not keep pairs; OR-Tools (which does),
+    # then group moves and the pair-keeping polish of each route (models/ordering_rules.md).
     share = PRECEDENCE_OR_TOOLS_SHARE if problem.precedence else OR_TOOLS_SHARE
     first = first_routes(problem, search.share(share), keep)
     if first is not None:
