@@ -12,8 +12,10 @@ Parts (``--part``, default all):
     order, filtered by the pairs): how many instances every registry solver ends at the
     optimum.
 ``medium``
-    60-200 random tasks with 20-50 pairs (one robot; and a fleet of 3 with 20 pairs):
-    ``routing`` at its time against the registry's ``cp-sat`` (proven optimum, or its bound).
+    60-200 random tasks with 20-50 pairs, one robot, ``end`` any: ``routing`` at 20 s against
+    the registry's ``cp-sat`` at 60 s (proven optimum, or the best bound either has).
+``medium-fleet``
+    The same for 3 robots (two ending anywhere, one closed), 30 and 60 tasks.
 ``sop``
     The sequential ordering problem: TSPLIB95 SOP instances (``benchmarks/data/sop``, see its
     README) against their published best known values; ``auto`` and ``routing`` with a time
@@ -283,7 +285,10 @@ def part_medium() -> None:
             f" {100 * gap:.2f}% |"
         )
     say()
-    say("fleet: 3 robots (any, any, closed), makespan")
+
+
+def part_medium_fleet() -> None:
+    say("## medium-fleet: 3 robots (any, any, closed), makespan, routing against cp-sat")
     say()
     say(
         "| tasks | pairs | routing (20 s) | cp-sat (60 s) | cp-sat status | best bound"
@@ -333,16 +338,20 @@ def part_sop(names: Sequence[str]) -> None:
 
 def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--part", choices=("small", "medium", "sop"), action="append")
+    parser.add_argument(
+        "--part", choices=("small", "medium", "medium-fleet", "sop"), action="append"
+    )
     parser.add_argument("--sop", nargs="*", default=list(SOP_BEST), help="SOP instances to run")
     args = parser.parse_args(argv)
-    parts = args.part or ["small", "medium", "sop"]
+    parts = args.part or ["small", "medium", "medium-fleet", "sop"]
     say("# mdpp-opt ordering rules: precedence and end any (benchmarks/rules.py)")
     say()
     if "small" in parts:
         part_small()
     if "medium" in parts:
         part_medium()
+    if "medium-fleet" in parts:
+        part_medium_fleet()
     if "sop" in parts:
         part_sop(args.sop)
 

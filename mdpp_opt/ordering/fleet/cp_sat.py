@@ -322,6 +322,11 @@ def fleet_cp_sat(
     closure = metric_closure(problem)
     allowed = allowed_tasks(problem, closure)
     start_hint = hint if hint is not None else greedy_routes(problem, allowed, closure)
+    if start_hint is not None and not problem.respects(start_hint):
+        # Precedence: that insertion ignores the pairs; the enumeration's greedy keeps them.
+        from mdpp_opt.ordering.fleet.enumeration import greedy_fleet
+
+        start_hint = greedy_fleet(problem)
     if start_hint is not None:
         start_hint = canonical(problem, start_hint, classes)
     simple = max(simple_lower_bound(problem), arc_bound(problem, closure))
