@@ -233,4 +233,3 @@ def _improves(new: tuple[float, ...], old: tuple[float, ...]) -> bool:
         if x > y + 1e-9 * max(1.0, abs(y)):
             return False
     return False
-
