@@ -181,19 +181,14 @@ def _compare(job: Job, instance: Instance, began: float) -> Outcome:
     from mdpp_opt.compare import compare, disagreements
     from mdpp_opt.geometry.distances import distance_matrix
     from mdpp_opt.ordering.metric import metric_cost
-    from mdpp_opt.ordering.problem import Problem
+    from mdpp_opt.rules import ordering_problem
     from mdpp_opt.solve import check_dense_size
 
     options = job.options
     check_dense_size(instance, "compare (every solver)")
     matrix = distance_matrix(instance)
     cost = metric_cost(matrix.distances, instance.metric)
-    if instance.fleet:
-        from mdpp_opt.fleet_plan import fleet_problem
-
-        problem = fleet_problem(instance, cost)
-    else:
-        problem = Problem.single(cost, 0, matrix.size - 1)
+    problem = ordering_problem(instance, cost)  # with the rules (end "any", precedence)
     rows = compare(problem, options.time_limit, seed=options.seed, fleet=instance.fleet)
     study = tuple(study_rows(instance.name, rows))
     problems = tuple(disagreements(rows))
