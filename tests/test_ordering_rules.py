@@ -239,3 +239,22 @@ def test_group_search_keeps_groups_on_one_route() -> None:
     assert total <= sum(problem.length(r) for r in start) + 1e-9
     for group in groups(problem):
         assert len({next(i for i, r in enumerate(better) if v in r) for v in group}) == 1
+
+
+def test_compare_flags_routes_that_break_a_pair() -> None:
+    from dataclasses import replace
+
+    from mdpp_opt.compare import compare, disagreements
+
+    problem = rules_problem(12, 6, ("any",), 4)
+    rows = compare(problem, 5.0, solvers=["enumerate", "held-karp"])
+    assert [row.broken for row in rows] == ["", ""] and disagreements(rows) == []
+    a, b = problem.precedence[0]
+    faulty = replace(rows[0], solver="faulty", broken=f"precedence pair {(a, b)}")
+    assert disagreements([*rows, faulty]) == [f"faulty breaks precedence pair {(a, b)}"]
+    # What compare computes for a route that puts b before a.
+    from mdpp_opt.compare import _broken
+
+    route = rows[0].sequence
+    swapped = tuple(b if v == a else a if v == b else v for v in route)
+    assert _broken(problem, [swapped]) == f"precedence pair {(a, b)}"
