@@ -40,6 +40,9 @@ class CompareRow:
     objective
         ``"total"`` (one route's length, or a fleet's sum) or ``"makespan"``: what
         ``lower_bound`` and ``gap`` measure (:attr:`value`).
+    broken
+        The precedence pair the solver's routes break (``"precedence pair (3, 5)"``, node
+        indices), or ``""``: a disagreement in itself.
     """
 
     solver: str
@@ -53,6 +56,7 @@ class CompareRow:
     makespan: float | None = None
     objective: str = "total"
     routes: tuple[tuple[int, ...], ...] | None = None
+    broken: str = ""
 
     @property
     def value(self) -> float | None:
@@ -134,9 +138,18 @@ def compare(
                 makespan=out.makespan,
                 objective=out.objective,
                 routes=out.routes,
+                broken=_broken(problem, out.routes),
             )
         )
     return rows
+
+
+def _broken(problem: Problem, routes: Sequence[Sequence[int]]) -> str:
+    """The first precedence pair ``routes`` break, as :attr:`CompareRow.broken` says it."""
+    from mdpp_opt.ordering.rules import broken_pair
+
+    pair = broken_pair(routes, problem.precedence)
+    return "" if pair is None else f"precedence pair {pair}"
 
 
 def disagreements(rows: Sequence[CompareRow]) -> list[str]:
@@ -147,9 +160,9 @@ def disagreements(rows: Sequence[CompareRow]) -> list[str]:
     another solver proved optimal (so two proven optima that differ beyond a tie, for the
     makespan objective also in the total at tied makespans), and any value below a bound some
     solver proved beyond a tie (a bound above an actual route, or a route "shorter" than a
-    proven optimum).
+    proven optimum); and no solution may break a precedence pair.
     """
-    problems = []
+    problems = [f"{r.solver} breaks {r.broken}" for r in rows if r.broken]
     found = [r for r in rows if r.value is not None and r.length is not None]
 
     def rule(row: CompareRow) -> Objective:

@@ -286,21 +286,12 @@ def _compare(job: Job, instance: Instance, began: float) -> Outcome:
     """Every applicable solver on the instance's F: ``mdpp compare``'s steps."""
     from mdpp_opt.batch.study import study_rows
     from mdpp_opt.compare import compare, disagreements
-    from mdpp_opt.geometry.distances import distance_matrix
-    from mdpp_opt.ordering.metric import metric_cost
-    from mdpp_opt.ordering.problem import Problem
-    from mdpp_opt.solve import check_dense_size
+    from mdpp_opt.pipeline import check_dense_size, ordering_problem, terminal_distances
 
     options = job.options
     check_dense_size(instance, "compare (every solver)")
-    matrix = distance_matrix(instance)
-    cost = metric_cost(matrix.distances, instance.metric)
-    if instance.fleet:
-        from mdpp_opt.fleet_plan import fleet_problem
-
-        problem = fleet_problem(instance, cost)
-    else:
-        problem = Problem.single(cost, 0, matrix.size - 1)
+    # The pipeline's stages, as mdpp compare runs them (the rules included).
+    problem = ordering_problem(instance, terminal_distances(instance, sparse=False)).problem
     rows = compare(problem, options.time_limit, seed=options.seed, fleet=instance.fleet)
     # Keyed on the input's stem, as its files are: two inputs may hold instances of one name.
     study = tuple(study_rows(job.item.stem, rows))

@@ -274,14 +274,20 @@ def ordering_problem(instance: Instance, distances: Distances) -> OrderingProble
         from mdpp_opt.ordering.sparse.sparse_problem import SparseProblem
 
         problem: Any = SparseProblem(matrix, 0, matrix.size - 1)
-    elif instance.fleet:
-        from mdpp_opt.fleet_plan import fleet_problem
-
-        problem = fleet_problem(instance, distances.cost)
     else:
-        from mdpp_opt.ordering.problem import Problem
+        # With the rules (mdpp_opt.rules): an "end": "any" end at cost 0, the precedence
+        # pairs as nodes; a fleet's limits (and its pairs') checked.
+        from mdpp_opt.rules import open_end_cost, precedence_nodes
 
-        problem = Problem.single(distances.cost, 0, matrix.size - 1)
+        cost = open_end_cost(instance, distances.cost)
+        if instance.fleet:
+            from mdpp_opt.fleet_plan import fleet_problem
+
+            problem = fleet_problem(instance, cost)
+        else:
+            from mdpp_opt.ordering.problem import Problem
+
+            problem = Problem.single(cost, 0, cost.shape[0] - 1, precedence_nodes(instance))
     return OrderingProblem(problem, distances)
 
 
@@ -387,15 +393,22 @@ def make_plan(
     SolverError
         If the order is not start, every task once, end.
     """
+    from mdpp_opt.rules import open_end_plan, refuse_broken_pair
+
     distances = problem.distances
+    refuse_broken_pair(problem.problem, result.routes, solver)
     if instance.fleet:
         from mdpp_opt.fleet_plan import fleet_plan
 
-        return fleet_plan(instance, solver, result, problem.problem, distances.matrix, timings)
+        plan = fleet_plan(instance, solver, result, problem.problem, distances.matrix, timings)
+        return open_end_plan(instance, plan)
     from mdpp_opt.plan import build_plan
 
     _check_sequence(result.sequence, distances.size, solver)
-    return build_plan(instance.name, solver, result, distances.matrix, distances.cost, timings)
+    # Leg lengths from the problem's costs: an "end": "any" end is reached at cost 0 there.
+    cost = distances.cost if distances.sparse else problem.problem.cost
+    plan = build_plan(instance.name, solver, result, distances.matrix, cost, timings)
+    return open_end_plan(instance, plan)
 
 
 def run(
@@ -420,6 +433,9 @@ def run(
     seed = check_seed(seed)  # before any work: a bad seed would fail deep inside a search
     time_limit = check_time_limit(time_limit)  # before any work, as the seed
     check_size(instance, solver)
+    from mdpp_opt.rules import check_rules_size
+
+    check_rules_size(instance)
     order_solver = prepare_solver(instance, solver)
     stop = stop or Stop()
     started = time.perf_counter()

@@ -20,6 +20,7 @@ from mdpp_opt.readers.fields import (
     parse_robots,
     parse_unknown,
 )
+from mdpp_opt.readers.rules import is_end_any, parse_precedence
 
 KNOWN_KEYS = {
     "name",
@@ -35,6 +36,7 @@ KNOWN_KEYS = {
     "robots",
     "objective",
     "graph",
+    "precedence",
 }
 
 TASK_FILE_KEYS = ("nav2", "csv")
@@ -93,14 +95,21 @@ def instance_from_mapping(
     objective = parse_objective(data.get("objective"), robots is not None)
     if robots is None:
         start = parse_point(data["start"], "start")
-        end = parse_point(data["end"], "end") if data.get("end") is not None else start
+        end_any = is_end_any(data.get("end"))
+        end = (
+            parse_point(data["end"], "end")
+            if data.get("end") is not None and not end_any
+            else start
+        )
     else:
         start, end = robots[0].start, robots[0].end
+        end_any = False  # each robot says for itself
     task_file = None
     if isinstance(data["tasks"], Mapping):
         tasks, task_file = _tasks_from_file(data["tasks"], base)
     else:
         tasks = _parse_tasks(data["tasks"])
+    precedence = parse_precedence(data.get("precedence"), tasks)
     obstacles_raw = data.get("obstacles", [])
     if not isinstance(obstacles_raw, list):
         raise InstanceError("obstacles must be a list of polygons", "obstacles")
@@ -129,6 +138,8 @@ def instance_from_mapping(
         robots=robots or (),
         objective=objective,
         task_file=task_file,
+        end_any=end_any,
+        precedence=precedence,
     )
     if graph is not None:
         from mdpp_opt.readers.graph_terminals import on_graph

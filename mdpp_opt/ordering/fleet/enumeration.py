@@ -152,6 +152,30 @@ def _segment_lengths(problem: Problem, perms: np.ndarray) -> np.ndarray:
     return seg
 
 
+def _keeps_pairs(
+    perms: np.ndarray, cuts: np.ndarray, pairs: tuple[tuple[int, int], ...]
+) -> np.ndarray:
+    """``keeps[n, k]``: whether permutation ``n`` cut by ``cuts[k]`` keeps every pair ``(a,
+    b)``: ``a`` earlier in the permutation and no cut between them (one robot's segment)."""
+    position = np.empty_like(perms)
+    position[np.arange(len(perms))[:, None], np.searchsorted(_sorted_nodes(perms), perms)] = (
+        np.arange(perms.shape[1])
+    )
+    nodes = _sorted_nodes(perms)
+    inner = cuts[:, 1:-1]  # (K, m - 1)
+    keeps = np.ones((len(perms), len(cuts)), dtype=bool)
+    for a, b in pairs:
+        pa = position[:, np.searchsorted(nodes, a)]
+        pb = position[:, np.searchsorted(nodes, b)]
+        split = ((pa[:, None, None] < inner[None]) & (inner[None] <= pb[:, None, None])).any(axis=2)
+        keeps &= (pa < pb)[:, None] & ~split
+    return keeps
+
+
+def _sorted_nodes(perms: np.ndarray) -> np.ndarray:
+    return np.sort(perms[0])
+
+
 def _front(makespans: np.ndarray, totals: np.ndarray) -> np.ndarray:
     """Indices of the Pareto front: sorted by makespan, each with a smaller total than all
     before it (of equal points, the first)."""
@@ -236,6 +260,10 @@ def enumerate_fleet(
                 break
             part = cuts[lo : lo + chunk]
             lengths = seg[:, robots, part[:, :-1], part[:, 1:]]  # (N, K, m)
+            if problem.precedence:
+                lengths = np.where(
+                    _keeps_pairs(perms, part, problem.precedence)[:, :, None], lengths, np.inf
+                )
             totals = lengths.sum(axis=2).ravel()
             makespans = lengths.max(axis=2).ravel() if makespan_objective else totals
             block_least = float(makespans.min())

@@ -120,15 +120,31 @@ def metric_closure(problem: Problem) -> np.ndarray:
 
     F is already its own closure (it is made of shortest paths); costs rounded per arc
     (TSPLIB) may break the triangle inequality by a rounding, which the bounds must not
-    assume away. Zero-cost arcs (a depot's copies, duplicate points) stay arcs: scipy reads a
+    assume away. Arcs out of an open route's end are left out: no route uses them. Zero-cost
+    arcs (a depot's copies, duplicate points) stay arcs: scipy reads a
     zero of a dense matrix as "no arc", so the graph marks missing arcs by ``inf`` instead.
     """
-    from scipy.sparse.csgraph import csgraph_from_dense, shortest_path
+    from scipy.sparse.csgraph import shortest_path
 
-    # A dense matrix's zeros are no arcs to csgraph: robots at one depot (copies of a point,
-    # joined at cost 0) would be 2 d apart. Only an infinite cost is no arc here.
-    graph = csgraph_from_dense(problem.cost, null_value=np.inf)
-    return shortest_path(graph, method="D" if problem.size > 400 else "FW")
+    return shortest_path(route_graph(problem), method="D" if problem.size > 400 else "FW")
+
+
+def route_graph(problem: Problem) -> object:
+    """The costs as a scipy sparse graph of the arcs a route may use.
+
+    A dense matrix's zeros are no arcs to csgraph: robots at one depot (copies of a point,
+    joined at cost 0) would be 2 d apart, so only an infinite cost is no arc here. No route
+    leaves an open route's end: those arcs are left out (a dummy end of ``"end": "any"`` is
+    reached at cost 0 from everywhere, and a way through it would make every distance 0).
+    """
+    from scipy.sparse.csgraph import csgraph_from_dense
+
+    cost = problem.cost
+    sinks = sorted(set(problem.ends) - set(problem.starts))
+    if sinks:
+        cost = cost.copy()
+        cost[sinks, :] = np.inf
+    return csgraph_from_dense(cost, null_value=np.inf)
 
 
 def reach(problem: Problem, closure: np.ndarray | None = None) -> np.ndarray:
@@ -203,6 +219,8 @@ def greedy_routes(
     starts, ends = np.asarray(problem.starts), np.asarray(problem.ends)
     far = (d[starts[:, None], tasks[None, :]] + d[tasks[None, :], ends[:, None]]).min(axis=0)
     order = [int(tasks[i]) for i in np.argsort(-far, kind="stable")]
+    if problem.precedence:
+        order = _after_predecessors(order, problem.precedence)
     kinds = [problem.objective] if problem.objective == MAKESPAN else [problem.objective, MAKESPAN]
     for kind in kinds:
         routes = _insert_all(problem, order, able, kind == MAKESPAN)
@@ -221,6 +239,7 @@ def _insert_all(
     lengths = [float(cost[s, e]) for s, e in zip(problem.starts, problem.ends, strict=True)]
     if not all(fits(problem, r, lengths[r]) for r in range(m)):
         return None
+    rules = _GreedyRules(problem) if problem.precedence else None
     for task in order:
         choice: tuple[float, float, int, int] | None = None
         for r in range(m):
@@ -230,6 +249,8 @@ def _insert_all(
             delta = cost[seq[:-1], task] + cost[task, seq[1:]] - cost[seq[:-1], seq[1:]]
             grown = lengths[r] + delta
             ok = np.flatnonzero(grown <= problem.limit(r) * (1 + LIMIT_TOLERANCE))
+            if rules is not None:  # after its predecessors, on its group's route
+                ok = ok[ok >= rules.first_position(task, r, sequences[r])]
             if not len(ok):
                 continue
             p = int(ok[np.argmin(delta[ok])])
@@ -243,7 +264,33 @@ def _insert_all(
         _, added, r, p = choice
         sequences[r].insert(p + 1, task)
         lengths[r] += added
+        if rules is not None:
+            rules.placed(task, r)
     return tuple(tuple(seq) for seq in sequences)
+
+
+def _after_predecessors(order: list[int], pairs: Sequence[tuple[int, int]]) -> list[int]:
+    """``order`` reordered so that every task comes after its predecessors, otherwise as
+    given (Kahn's algorithm taking the earliest ready task of ``order`` each time)."""
+    import heapq
+
+    rank = {task: i for i, task in enumerate(order)}
+    waiting = dict.fromkeys(order, 0)
+    after: dict[int, list[int]] = {task: [] for task in order}
+    for a, b in pairs:
+        waiting[b] += 1
+        after[a].append(b)
+    ready = [(rank[t], t) for t in order if waiting[t] == 0]
+    heapq.heapify(ready)
+    result = []
+    while ready:
+        _, task = heapq.heappop(ready)
+        result.append(task)
+        for b in after[task]:
+            waiting[b] -= 1
+            if waiting[b] == 0:
+                heapq.heappush(ready, (rank[b], b))
+    return result
 
 
 def single_task_bound(problem: Problem) -> float:
@@ -259,9 +306,9 @@ def single_task_bound(problem: Problem) -> float:
     ``inf``, not ``0``, marking the missing ones, so no distance comes out longer than a path
     over the costs.
     """
-    from scipy.sparse.csgraph import csgraph_from_dense, dijkstra
+    from scipy.sparse.csgraph import dijkstra
 
-    graph = csgraph_from_dense(problem.cost, null_value=np.inf)
+    graph = route_graph(problem)  # no arc out of an open route's end, as the closure
     starts = np.asarray(problem.starts)
     ends = np.asarray(problem.ends)
     out_of = dijkstra(graph, indices=starts)  # (m, k): from each robot's start
@@ -278,3 +325,40 @@ def single_task_bound(problem: Problem) -> float:
         reach = np.where(reach <= limits[:, None] * (1 + LIMIT_TOLERANCE), reach, np.inf)
         bound = max(bound, float(reach.min(axis=0).max()))
     return bound
+
+
+class _GreedyRules:
+    """What precedence allows :func:`greedy_routes`: a task only once its predecessors are
+    routed, after them; every task of a connected group of pairs on one route."""
+
+    def __init__(self, problem: Problem) -> None:
+        k = problem.size
+        self.before: list[list[int]] = [[] for _ in range(k)]
+        group = list(range(k))
+
+        def find(v: int) -> int:
+            while group[v] != v:
+                group[v] = group[group[v]]
+                v = group[v]
+            return v
+
+        for a, b in problem.precedence:
+            self.before[b].append(a)
+            group[find(a)] = find(b)
+        self.group = [find(v) for v in range(k)]
+        self.route_of: dict[int, int] = {}  # group -> the route that has its tasks
+
+    def first_position(self, task: int, r: int, route: list[int]) -> int:
+        """Least insertion position (after ``route[position]``) for ``task`` on route ``r``,
+        or ``len(route)`` when none is allowed."""
+        if self.route_of.get(self.group[task], r) != r:
+            return len(route)
+        if not self.before[task]:
+            return 0
+        where = {v: i for i, v in enumerate(route)}
+        if any(a not in where for a in self.before[task]):
+            return len(route)
+        return max(where[a] for a in self.before[task])
+
+    def placed(self, task: int, r: int) -> None:
+        self.route_of[self.group[task]] = r

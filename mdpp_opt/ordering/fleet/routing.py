@@ -46,7 +46,11 @@ from mdpp_opt.ordering.result import (
     offered,
 )
 from mdpp_opt.ordering.search import polish_kernel
-from mdpp_opt.ordering.search.routing import default_time_limit, routing
+from mdpp_opt.ordering.search.routing import (
+    add_precedence_dimension,
+    default_time_limit,
+    routing,
+)
 from mdpp_opt.ordering.search.worker import run_cancellable
 from mdpp_opt.ordering.stop import Stop
 
@@ -57,6 +61,14 @@ _TIMEOUT = routing_enums_pb2.RoutingSearchStatus.ROUTING_FAIL_TIMEOUT
 OR_TOOLS_SHARE = 0.15
 """Part of the search time OR-Tools gets for the first plan; our own search the rest. Its
 guided local search levels off early on a fleet (``benchmarks/results/fleet.txt``)."""
+
+PRECEDENCE_OR_TOOLS_SHARE = 0.4
+"""OR-Tools' part of the search time when there are precedence pairs: its local search keeps
+them and the fleet search does not run; the per-route polish gets the rest."""
+
+GROUP_SHARE = 0.6
+"""With precedence pairs, the part of the time after OR-Tools that the group moves
+(:mod:`~mdpp_opt.ordering.fleet.group_search`) may take before the per-route polish."""
 
 SPAN_COST = 100
 """Coefficient of the longest route (the distance dimension's global span) in OR-Tools' cost
@@ -151,9 +163,10 @@ def fleet_routing(
     best: list[list[Route] | None] = [None]
 
     def keep(routes: list[Route]) -> None:
-        """Offer ``routes`` if they are feasible in floats and better than the best so far."""
+        """Offer ``routes`` if they are feasible in floats (and keep every precedence pair)
+        and better than the best so far."""
         lengths = route_lengths(problem, routes)
-        if not within_limits(problem, lengths):
+        if not within_limits(problem, lengths) or not problem.respects(routes):
             return
         if best[0] is None or rule(problem).better(
             rule(problem).key(lengths), routes_key(problem, best[0])
@@ -162,7 +175,10 @@ def fleet_routing(
         if incumbent is not None:
             incumbent.offer(fleet_result(problem, routes))
 
-    first = first_routes(problem, search.share(OR_TOOLS_SHARE), keep)
+    # Precedence: the compiled fleet search's moves do not keep pairs; OR-Tools (which does),
+    # then group moves and the pair-keeping polish of each route (models/ordering_rules.md).
+    share = PRECEDENCE_OR_TOOLS_SHARE if problem.precedence else OR_TOOLS_SHARE
+    first = first_routes(problem, search.share(share), keep)
     if first is not None:
         keep(first)
     if best[0] is None:  # OR-Tools found none, or was stopped first: the greedy plan
@@ -178,13 +194,41 @@ def fleet_routing(
         bound_stop = stop.until(time.monotonic() + bound_seconds).limited(None)
         total = float(route_lengths(problem, best[0]).sum())
         lower = fleet_lower_bound(problem, bound_stop, upper_total=total)
-    if not stop.requested:
+    if not stop.requested and problem.precedence:
+        from mdpp_opt.ordering.fleet.group_search import improve_groups
+
+        keep(improve_groups(problem, best[0], search.share(GROUP_SHARE), seed=seed))
+        if not stop.requested:
+            keep(_polish_keeping_pairs(problem, best[0], search.share(0.5), seed))
+        if not stop.requested:
+            keep(improve_groups(problem, best[0], search, seed=seed + 1))
+    elif not stop.requested:
         keep(improve(problem, best[0], search, seed=seed, on_improvement=keep))
     routes = best[0]
     value = rule(problem).value(routes_key(problem, routes))
     proven = proves(value, lower)
     result = fleet_result(problem, routes, OPTIMAL if proven else FEASIBLE, lower_bound=lower)
     return offered(result, incumbent)
+
+
+def _polish_keeping_pairs(
+    problem: Problem, routes: list[Route], stop: Stop, seed: int
+) -> list[Route]:
+    """Each route shortened by the pair-keeping polish (:mod:`~mdpp_opt.ordering.
+    pair_polish`), the routes sharing the time; a shorter route keeps its limit and lowers
+    neither objective."""
+    from mdpp_opt.ordering.search.pair_polish import polish_keeping_pairs
+
+    out = list(routes)
+    order = [r for r in range(len(out)) if len(out[r]) > 4]
+    for position, r in enumerate(order):
+        if stop.requested:
+            break
+        route_stop = stop.share(1.0 / (len(order) - position))
+        if stop.solution_limit is not None:
+            route_stop = stop.untimed().limited(stop.solution_limit)
+        out[r] = polish_keeping_pairs(problem, out[r], route_stop, seed=seed + r)
+    return out
 
 
 def first_routes(
@@ -218,6 +262,7 @@ def first_routes(
     exact = scale == 1.0 and problem.integral  # the integers are the costs themselves
     capacities = [_capacity(problem.limit(r), scale, k, exact) for r in range(m)]
     model.AddDimensionWithVehicleCapacity(transit, 0, capacities, True, "distance")
+    add_precedence_dimension(model, manager, problem.precedence, k)
     if problem.objective == MAKESPAN and m > 1:
         model.GetDimensionOrDie("distance").SetGlobalSpanCostCoefficient(SPAN_COST)
     params = pywrapcp.DefaultRoutingSearchParameters()
@@ -300,7 +345,7 @@ def _single_route(
     problem: Problem, stop: Stop, seed: int, incumbent: Incumbent | None, bound: bool
 ) -> OrderResult:
     """One robot without a limit: the single-route solver, its results as fleet results."""
-    single = Problem.single(problem.cost, problem.starts[0], problem.ends[0])
+    single = Problem.single(problem.cost, problem.starts[0], problem.ends[0], problem.precedence)
 
     class _AsFleet(Incumbent):
         def offer(self, result: OrderResult) -> None:

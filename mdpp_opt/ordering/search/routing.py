@@ -66,6 +66,13 @@ good and the merged polish runs need the time to reach the optimum."""
 
 POLISH_SMALL_MAX_NODES = 200
 
+PAIR_POLISH_SHARE = 0.6
+"""With precedence pairs, the pair-keeping polish's part of the search time (OR-Tools, whose
+local search under the pairs' constraints is slow, the rest first)."""
+
+KICKS_PER_SOLUTION = 10
+"""Kicks of the pair-keeping polish per solution of a ``solution_limit`` (repeatable runs)."""
+
 BOUND_SHARE = 0.25
 """Most of a caller's time limit the lower bound may take (so ``--time-limit`` bounds the whole
 ordering phase); without a limit the bound gets
@@ -152,7 +159,9 @@ def routing(
     if trivial is not None:
         return offered(trivial, incumbent)
     k = problem.size
-    polishing = polish and problem.polishable
+    # Precedence: the pair-keeping polish (any costs, any size) instead of the compiled one.
+    pair_polishing = polish and bool(problem.precedence) and len(problem.tasks) > 2
+    polishing = polish and problem.polishable and not problem.precedence
     if polishing:
         polish_kernel.warm_up()  # compiles (first run) or loads while OR-Tools searches
     bound_seconds = bound_time(k) if bound else 0.0
@@ -161,9 +170,14 @@ def routing(
         search = stop.until(stop.deadline - bound_seconds)
     else:
         search = stop.or_within(default_time_limit(k))
-    regions = k >= LNS_MIN_NODES and problem.symmetric
+    # Precedence: the region search and the merged polish move tasks anywhere, so they are
+    # left out; OR-Tools keeps the pairs itself, and the pair-keeping polish
+    # (:func:`_polish_keeping_pairs`) takes the rest of the time.
+    regions = k >= LNS_MIN_NODES and problem.symmetric and not problem.precedence
     share = POLISH_SHARE_SMALL if k <= POLISH_SMALL_MAX_NODES else POLISH_SHARE
-    or_tools = search.share(1.0 - share) if polishing else search
+    if pair_polishing:
+        share = PAIR_POLISH_SHARE
+    or_tools = search.share(1.0 - share) if polishing or pair_polishing else search
 
     def offer(route: Route, length: float) -> None:
         if incumbent is not None:
@@ -172,7 +186,9 @@ def routing(
     sequence = first_route(problem, or_tools, regions=regions, incumbent=incumbent, initial=initial)
     if regions and not stop.requested:
         sequence = _improve_by_regions(problem, sequence, or_tools, seed, offer)
-    if polishing and not stop.requested:
+    if pair_polishing and not stop.requested:
+        sequence = _polish_keeping_pairs(problem, sequence, search, seed, offer)
+    elif polishing and not stop.requested:
         sequence = polish_portfolio(
             problem,
             sequence,
@@ -231,6 +247,7 @@ def first_route(
     model = pywrapcp.RoutingModel(manager)
     transit = model.RegisterTransitMatrix(integers.tolist())
     model.SetArcCostEvaluatorOfAllVehicles(transit)
+    add_precedence_dimension(model, manager, problem.precedence, k)
 
     params = pywrapcp.DefaultRoutingSearchParameters()
     # Long symmetric routes: OR-Tools' Christofides tour (about 10% above the optimum on random
@@ -320,6 +337,52 @@ def _assignment(
     if assignment is None:
         raise SolverError("the initial route is not a route of this problem")
     return assignment
+
+
+def add_precedence_dimension(
+    model: pywrapcp.RoutingModel,
+    manager: pywrapcp.RoutingIndexManager,
+    pairs: tuple[tuple[int, int], ...],
+    k: int,
+) -> None:
+    """Keep precedence pairs in an OR-Tools routing model: a counting dimension ``rank``
+    (every arc adds 1, so a node's cumul is its position on its route) with
+    ``rank(a) < rank(b)``, and ``a`` and ``b`` on the same vehicle (one vehicle: always).
+
+    Plain constraints rather than ``AddPickupAndDelivery``: a task may be in many pairs (a
+    drop-off after several pickups), which OR-Tools' pickup-and-delivery pairs do not take.
+    See ``models/ordering_rules.md``.
+    """
+    if not pairs:
+        return
+    model.AddConstantDimension(1, k + 1, True, "rank")
+    rank = model.GetDimensionOrDie("rank")
+    solver = model.solver()
+    for a, b in pairs:
+        ia, ib = manager.NodeToIndex(a), manager.NodeToIndex(b)
+        solver.Add(rank.CumulVar(ia) < rank.CumulVar(ib))
+        if manager.GetNumberOfVehicles() > 1:
+            solver.Add(model.VehicleVar(ia) == model.VehicleVar(ib))
+
+
+def _polish_keeping_pairs(
+    problem: Problem,
+    sequence: Route,
+    stop: Stop,
+    seed: int,
+    offer: Callable[[Route, float], None],
+) -> Route:
+    """The pair-keeping polish (:mod:`~mdpp_opt.ordering.search.pair_polish`) from OR-Tools' route,
+    until ``stop``; with a ``solution_limit``, :data:`KICKS_PER_SOLUTION` kicks per solution."""
+    from mdpp_opt.ordering.search.pair_polish import polish_keeping_pairs
+
+    if stop.solution_limit is not None:
+        stop = stop.untimed().limited(KICKS_PER_SOLUTION * stop.solution_limit)
+    polished = polish_keeping_pairs(problem, sequence, stop, seed=seed)
+    if problem.length(polished) < problem.length(sequence):
+        offer(polished, problem.length(polished))
+        return polished
+    return sequence
 
 
 def _route(

@@ -49,6 +49,7 @@ class SparseProblem(Problem):
         self.ends = (int(end),)
         self.objective = MAKESPAN
         self.max_lengths = None
+        self.precedence = ()  # the rules are refused above the dense size (mdpp_opt.rules)
         self._integer_costs = {}
 
     @property
