@@ -209,3 +209,42 @@ def test_the_library_call_is_exported():
     from mdpp_opt import replan
 
     assert callable(replan)
+
+
+def test_a_fleet_replan_writes_a_waypoint_file_per_robot_and_a_bag(tmp_path, monkeypatch):
+    """Every -o kind of solve works for replan too: a fleet's route.yaml becomes one file per
+    robot, route.mcap a ROS 2 bag with a plan per robot (read back by rosbags)."""
+    from rosbags.rosbag2.storage_mcap import McapReader
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    fleet = tmp_path / "fleet.json"
+    fleet.write_text(
+        json.dumps(
+            {
+                "name": "two",
+                "obstacles": [[[2, 2], [6, 2], [6, 5], [2, 5]]],
+                "robots": [{"id": "r1", "start": [0, 0]}, {"id": "r2", "start": [9, 0]}],
+                "tasks": [[1, 7], [4, 8], [8, 7], [9, 4], [0, 4]],
+            }
+        )
+    )
+    plan = tmp_path / "plan.json"
+    assert main(["solve", str(fleet), "--solver", "held-karp", "-o", str(plan), "-q"]) == 0
+    events = write(tmp_path, "ev.json", {"robots": {"r1": {"done": []}}, "add": [[5, 9]]})
+    code = main(
+        ["replan", str(fleet), str(plan), events, "--solver", "held-karp", "-q",
+         "-o", str(tmp_path / "route.yaml"), "-o", str(tmp_path / "route.mcap")]
+    )  # fmt: skip
+    assert code == 0
+    assert sorted(p.name for p in tmp_path.glob("route.*")) == [
+        "route.mcap",
+        "route.r1.yaml",
+        "route.r2.yaml",
+    ]
+    reader = McapReader(tmp_path / "route.mcap")
+    reader.open()
+    try:
+        topics = sorted(c.topic for c in reader.connections)
+    finally:
+        reader.close()
+    assert topics == ["/r1/plan", "/r1/waypoints", "/r2/plan", "/r2/waypoints"]

@@ -7,7 +7,6 @@ import signal
 import sys
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 from mdpp_opt.cli.common import (
@@ -36,9 +35,7 @@ if TYPE_CHECKING:
     from mdpp_opt.plan import FleetPlan, Plan
     from mdpp_opt.writers.outputs import Output
 
-PLAN_FORMATS = (".json", ".geojson", ".yaml", ".yml", ".mcap")
-"""``solve -o``: plan JSON, plan GeoJSON, Nav2 waypoints (:mod:`mdpp_opt.writers.nav2`), a
-ROS 2 bag (:mod:`mdpp_opt.writers.ros2_bag`)."""
+from mdpp_opt.writers.plan_files import PLAN_FORMATS
 
 
 def add_command(commands: argparse._SubParsersAction) -> None:
@@ -154,49 +151,12 @@ def _refuse_map_files(plans: Sequence[str], instance: Instance) -> None:
 
 def _plan_outputs(args: argparse.Namespace, instance: Instance, plan: Plan) -> list[Output]:
     """The plan files and the figure that ``solve`` was asked for, rendered in memory."""
-    outputs: list[Output] = []
-    # By extension and folder: "-o a.json -o b.json" renders once (a GeoJSON plan of a map
-    # instance names the map relative to its own folder).
-    rendered: dict[tuple[str, Path], str | bytes] = {}
-    for path in args.output or []:
-        suffix, folder = Path(path).suffix.lower(), Path(path).parent
-        if suffix in (".yaml", ".yml") and instance.fleet:
-            outputs.extend(_fleet_waypoint_files(path, plan, instance))
-            continue
-        if (suffix, folder) not in rendered:
-            rendered[suffix, folder] = _render_plan(plan, instance, suffix, folder)
-        outputs.append((path, rendered[suffix, folder]))
+    from mdpp_opt.writers.plan_files import plan_files
+
+    outputs = plan_files(args.output or [], plan, instance)
     if args.plot:
         outputs.append((args.plot, figure_bytes(instance, plan, args.plot)))
     return outputs
-
-
-def _fleet_waypoint_files(path: str, plan: FleetPlan, instance: Instance) -> list[Output]:
-    """``-o route.yaml`` for a fleet: one Nav2 file per robot, ``route.<robot id>.yaml``."""
-    from mdpp_opt.writers.nav2 import fleet_plan_to_nav2, robot_file_names
-
-    files = fleet_plan_to_nav2(plan, instance)
-    names = robot_file_names(path, [robot for robot, _ in files])
-    return [(name, text) for name, (_, text) in zip(names, files, strict=True)]
-
-
-def _render_plan(plan: Plan, instance: Instance, suffix: str, folder: Path) -> str | bytes:
-    """The plan file's content for an extension in :data:`PLAN_FORMATS`, to go in ``folder``."""
-    if suffix == ".mcap":
-        from mdpp_opt.writers.ros2_bag import plan_to_mcap
-
-        return plan_to_mcap(plan, instance)
-    if suffix == ".geojson":
-        from mdpp_opt.writers.plan_geojson import plan_to_geojson
-
-        return plan_to_geojson(plan, instance, base=folder)
-    if suffix in (".yaml", ".yml"):
-        from mdpp_opt.writers.nav2 import plan_to_nav2
-
-        return plan_to_nav2(plan, instance)
-    from mdpp_opt.writers.plan_json import plan_to_json
-
-    return plan_to_json(plan)
 
 
 @contextmanager

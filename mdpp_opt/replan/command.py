@@ -20,7 +20,8 @@ if TYPE_CHECKING:
     from mdpp_opt.instance import Instance
     from mdpp_opt.plan import FleetPlan, Plan
 
-PLAN_FORMATS = (".json", ".geojson", ".yaml", ".yml")
+from mdpp_opt.writers.plan_files import PLAN_FORMATS
+
 INSTANCE_FORMATS = (".json",)
 
 
@@ -54,7 +55,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         "--output",
         action="append",
         metavar="FILE",
-        help="write the new plan: .json, .geojson, .yaml/.yml (Nav2); may be repeated",
+        help=(
+            "write the new plan: .json, .geojson, .yaml/.yml (Nav2; a fleet: one per robot),"
+            " .mcap (ROS 2 bag); may be repeated"
+        ),
     )
     parser.add_argument(
         "--instance-out", metavar="FILE", help="write the new instance (.json), to replan again"
@@ -145,7 +149,11 @@ def run(args: argparse.Namespace) -> int:
         if args.cache_dir:
             cache = DiskCache(args.cache_dir, kinds=tuple(cache.kinds.values()))
     from mdpp_opt.ordering.stop import Stop, StopRequest
+    from mdpp_opt.writers.nav2 import check_generated_files
 
+    # Before the search: no output may overwrite the map, graph or task file the instance
+    # reads (the new instance reads the same ones), nor another output (fleet files too).
+    check_generated_files(args.output or [], instance)
     request = StopRequest()
     with _stop_on_interrupt(request):
         new, new_plan = replan(
@@ -159,10 +167,9 @@ def run(args: argparse.Namespace) -> int:
             stop=Stop(requests=(request,)),
         )
     from mdpp_opt.writers.outputs import write_all
+    from mdpp_opt.writers.plan_files import plan_files
 
-    outputs: list[tuple[str, str]] = [
-        (path, render_plan(new_plan, new, path)) for path in args.output or []
-    ]
+    outputs: list[tuple[str, str | bytes]] = plan_files(args.output or [], new_plan, new)
     if args.instance_out:
         outputs.append((args.instance_out, instance_json(new, Path(args.instance_out).parent)))
     write_all(outputs)
@@ -208,28 +215,6 @@ def _same_file(a: str, b: str) -> bool:
         return Path(a).resolve() == Path(b).resolve()
     except (OSError, ValueError, RuntimeError):
         return False
-
-
-def render_plan(plan: Plan | FleetPlan, instance: Instance, path: str) -> str:
-    """The plan file's text for ``path``'s extension (fleets: Nav2 only as plan files)."""
-    suffix = Path(path).suffix.lower()
-    if suffix == ".geojson":
-        from mdpp_opt.writers.plan_geojson import plan_to_geojson
-
-        return plan_to_geojson(plan, instance, base=Path(path).parent)
-    if suffix in (".yaml", ".yml"):
-        from mdpp_opt.plan import Plan as SinglePlan
-
-        if not isinstance(plan, SinglePlan):
-            raise ReplanUsageError(
-                f"{path!r}: Nav2 waypoints of a fleet re-plan: use mdpp solve on the new instance"
-            )
-        from mdpp_opt.writers.nav2 import plan_to_nav2
-
-        return plan_to_nav2(plan, instance)
-    from mdpp_opt.writers.plan_json import plan_to_json
-
-    return plan_to_json(plan)
 
 
 def instance_json(instance: Instance, folder: Path) -> str:

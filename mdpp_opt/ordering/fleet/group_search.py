@@ -16,7 +16,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from mdpp_opt.ordering.fleet.objective import LIMIT_TOLERANCE, score
+from mdpp_opt.ordering.objective import LIMIT_TOLERANCE, MAKESPAN
 from mdpp_opt.ordering.problem import Problem
 from mdpp_opt.ordering.result import Route
 from mdpp_opt.ordering.stop import Stop
@@ -116,7 +116,7 @@ def improve_groups(
 
 
 def _key(problem: Problem, routes: Sequence[Route]) -> tuple[float, ...]:
-    return score(problem, np.array([problem.length(route) for route in routes]))
+    return _score(problem, np.array([problem.length(route) for route in routes]))
 
 
 def _reinsert(
@@ -144,7 +144,7 @@ def _reinsert(
                 continue
             trial = lengths.copy()
             trial[q] += added
-            key = score(problem, trial)
+            key = _score(problem, trial)
             if choice is None or key < choice[0]:
                 choice = (key, q, grown, lengths[q] + added)
         if choice is None:
@@ -197,7 +197,7 @@ def relocate_groups(
             members = set(group)
             stripped = [v for v in current[r] if v not in members]
             stripped_length = problem.length(stripped)
-            key = score(problem, lengths)
+            key = _score(problem, lengths)
             best: tuple[tuple[float, ...], int, list[int], float] | None = None
             for q in range(problem.route_count):
                 base = stripped if q == r else current[q]
@@ -209,7 +209,7 @@ def relocate_groups(
                 trial = lengths.copy()
                 trial[r] = stripped_length
                 trial[q] = new_length
-                trial_key = score(problem, trial)
+                trial_key = _score(problem, trial)
                 if trial_key < key and (best is None or trial_key < best[0]):
                     best = (trial_key, q, grown, new_length)
             if best is not None and _improves(best[0], key):
@@ -233,3 +233,13 @@ def _improves(new: tuple[float, ...], old: tuple[float, ...]) -> bool:
         if x > y + 1e-9 * max(1.0, abs(y)):
             return False
     return False
+
+
+def _score(problem: Problem, lengths: np.ndarray) -> tuple[float, ...]:
+    """The search's own order of solutions: ``(makespan, total)`` or ``(total,)``, compared
+    exactly (a move is taken when it lowers this; whether the result beats the fleet search's
+    best is then judged by the one objective rule, :mod:`mdpp_opt.ordering.objective`)."""
+    total = float(lengths.sum())
+    if problem.objective == MAKESPAN:
+        return (float(lengths.max(initial=0.0)), total)
+    return (total,)
