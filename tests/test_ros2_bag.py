@@ -116,7 +116,8 @@ def test_map_instance_bag_holds_plan_waypoints_and_map(tmp_path: Path) -> None:
 def test_fleet_bag_has_a_plan_per_robot_and_no_map_without_one(tmp_path: Path) -> None:
     bag, plan_file = tmp_path / "fleet.mcap", tmp_path / "plan.json"
     instance = ROOT / "instances" / "warehouse-fleet.json"
-    assert main(["solve", str(instance), "-o", str(bag), "-o", str(plan_file), "-q"]) == 0
+    argv = ["solve", str(instance), "-o", str(bag), "-o", str(plan_file), "-q"]
+    assert main([*argv, "--time-limit", "1"]) == 0  # any plan will do: the bag is checked
     plan = json.loads(plan_file.read_text())
     messages = read_bag(bag)
     names = robot_namespaces([route["robot"] for route in plan["routes"]])
