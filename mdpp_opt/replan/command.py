@@ -121,6 +121,13 @@ def run(args: argparse.Namespace) -> int:
     """Run ``mdpp replan``; returns the exit code (errors are raised as
     :class:`~mdpp_opt.errors.MdppError`, which ``mdpp`` prints as one line, exit 2)."""
     _check_outputs(args)
+    if args.solver in ("auto", "routing"):
+        # The compiled polish loads from numba's cache in the background from the start, so
+        # the load overlaps reading the files and the imports (the re-plan waits for it
+        # later only if it is not done); without a polish to run it is a harmless load.
+        from mdpp_opt.ordering.search import polish_kernel
+
+        polish_kernel.warm_up()
     from mdpp_opt.readers import load_instance
     from mdpp_opt.readers.plan_json import load_plan
     from mdpp_opt.replan.api import replan
