@@ -20,6 +20,7 @@ if TYPE_CHECKING:
     from mdpp_opt.instance import Instance
     from mdpp_opt.plan import FleetPlan, Plan
 
+from mdpp_opt.cli.common import positive_seconds, same_file, seed_value
 from mdpp_opt.writers.plan_files import PLAN_FORMATS
 
 INSTANCE_FORMATS = (".json",)
@@ -72,11 +73,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     )
     parser.add_argument(
         "--time-limit",
-        type=_seconds,
+        type=positive_seconds,
         metavar="S",
         help="seconds for the search (default 0.05 + tasks / 2000)",
     )
-    parser.add_argument("--seed", type=_seed, default=0, help="seed for randomised searches")
+    parser.add_argument("--seed", type=seed_value, default=0, help="seed for randomised searches")
     cache = parser.add_mutually_exclusive_group()
     cache.add_argument(
         "--cache-dir",
@@ -93,28 +94,6 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     )
     parser.set_defaults(run=run)
     return parser
-
-
-def _seconds(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number of seconds: {text!r}") from None
-    if not 0 < value < float("inf"):
-        raise argparse.ArgumentTypeError(f"must be a positive number of seconds, got {text}")
-    return value
-
-
-def _seed(text: str) -> int:
-    from mdpp_opt.seed import SEED_LIMIT
-
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
-    if not 0 <= value < SEED_LIMIT:
-        raise argparse.ArgumentTypeError(f"must be from 0 to {SEED_LIMIT - 1}, got {value}")
-    return value
 
 
 def run(args: argparse.Namespace) -> int:
@@ -210,18 +189,11 @@ def _check_outputs(args: argparse.Namespace) -> None:
         if not folder.is_dir():
             raise ReplanUsageError(f"{what} {path!r}: folder {str(folder)!r} does not exist")
         for used in inputs:
-            if _same_file(path, used):
+            if same_file(path, used):
                 raise ReplanUsageError(f"{what} {path!r} is an input file of the re-plan")
         for earlier, _, _ in named[:i]:
-            if _same_file(path, earlier):
+            if same_file(path, earlier):
                 raise ReplanUsageError(f"output {path!r} is the same file as {earlier!r}")
-
-
-def _same_file(a: str, b: str) -> bool:
-    try:
-        return Path(a).resolve() == Path(b).resolve()
-    except (OSError, ValueError, RuntimeError):
-        return False
 
 
 def instance_json(instance: Instance, folder: Path) -> str:
