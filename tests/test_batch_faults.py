@@ -448,6 +448,7 @@ def test_each_map_is_placed_on_the_cluster_once_per_batch(tmp_path, monkeypatch,
 # --- the "Also" sentence ------------------------------------------------------------------
 
 
+@pytest.mark.slow  # about 12 s: a local cluster, a wall-limit restart, 13 inputs
 def test_a_one_thread_worker_never_holds_two_tasks_after_a_wall_limit_restart(tmp_path):
     slow = slow_instance(tmp_path / "slow.json")
     # Each quick input takes about a second; the slow one is given up after 10 s, when inputs
@@ -507,6 +508,7 @@ def fake_version(folder: Path, version: str) -> Path:
     return folder
 
 
+@pytest.mark.slow  # about 13 s: a scheduler, two workers, six routing inputs
 def test_a_worker_of_another_version_joining_mid_batch_is_not_used(processes, tmp_path):
     from distributed import Client
 

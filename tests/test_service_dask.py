@@ -109,6 +109,7 @@ def test_progress_and_cancel_on_the_cluster(server: Server) -> None:
         assert client.get(f"/v1/plans/{job_id}/plan.json").status_code == 200
 
 
+@pytest.mark.slow  # about 11 s: it waits out the connect timeout
 def test_an_unreachable_scheduler_is_one_line_exit_2(tmp_path: Path) -> None:
     address = f"tcp://127.0.0.1:{free_port()}"
     done = subprocess.run(
