@@ -174,19 +174,21 @@ def _parse_tasks(raw: Any) -> tuple[Task, ...]:
         raise InstanceError("tasks must be a list of points", "tasks")
     tasks = []
     for i, item in enumerate(raw):
-        element = f"task {i}"
-        if isinstance(item, Mapping):
-            if "xy" not in item:
-                raise InstanceError(f"{element} has no 'xy'", element)
-            label = item.get("id")
-            if label is not None and (isinstance(label, bool) or not isinstance(label, str | int)):
-                raise InstanceError(f"{element} id must be a string", element)
-            tasks.append(
-                Task(parse_point(item["xy"], element), None if label is None else str(label))
-            )
-        else:
-            tasks.append(Task(parse_point(item, element)))
+        tasks.append(parse_task(item, f"task {i}"))
     return tuple(tasks)
+
+
+def parse_task(item: Any, element: str) -> Task:
+    """One task as an instance writes it: a point ``[x, y]`` or ``{"id": ..., "xy": [x, y]}``
+    (the replan events' ``add`` entries too), named ``element`` in messages."""
+    if not isinstance(item, Mapping):
+        return Task(parse_point(item, element))
+    if "xy" not in item:
+        raise InstanceError(f"{element} has no 'xy'", element)
+    label = item.get("id")
+    if label is not None and (isinstance(label, bool) or not isinstance(label, str | int)):
+        raise InstanceError(f"{element} id must be a string", element)
+    return Task(parse_point(item["xy"], element), None if label is None else str(label))
 
 
 def read_json_instance(text: str, default_name: str, *, base: Path | None = None) -> Instance:

@@ -27,6 +27,7 @@ from typing import Any
 from mdpp_opt.errors import InstanceError
 from mdpp_opt.instance import Point, Task
 from mdpp_opt.readers.fields import json_type, parse_point
+from mdpp_opt.readers.json_instance import parse_task
 
 TaskRef = int | str
 """A task named by its 0-based index in the instance (``int``) or by its id (``str``)."""
@@ -177,14 +178,5 @@ def _tasks(raw: Any) -> tuple[Task, ...]:
             extra = sorted(set(item) - {"id", "xy"})
             if extra:
                 raise InstanceError(f"unknown field {extra[0]!r} in {element}", element)
-            if "xy" not in item:
-                raise InstanceError(f"{element} has no 'xy'", element)
-            label = item.get("id")
-            if label is not None and (isinstance(label, bool) or not isinstance(label, str | int)):
-                raise InstanceError(f"{element} id must be a string", element)
-            tasks.append(
-                Task(parse_point(item["xy"], element), None if label is None else str(label))
-            )
-        else:
-            tasks.append(Task(parse_point(item, element)))
+        tasks.append(parse_task(item, element))
     return tuple(tasks)
