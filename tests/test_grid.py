@@ -508,22 +508,17 @@ def _corner_contacts_left(mask: np.ndarray) -> int:
 def test_corner_contact_chain_is_separated_in_one_pass() -> None:
     # Issue 21, fault 7: rounds over the whole grid, each closing the contacts the previous
     # made, took rows - 3 rounds on this chain (6.9 s at 800 x 800; now 0.07 s).
-    import time
-
+    # Its speed (under a second at 800 x 800) is measured by benchmarks/grid_speed.py.
     from mdpp_opt.geometry.grid import _separate_corner_contacts
 
     state = _contact_chain(800, 800)
     blocked = np.pad(state != FREE, 1, constant_values=True)
     before = int(blocked.sum())
-    # CPU time of this process: eight engineers share two cores, so wall time says little.
-    started = time.process_time()
     _separate_corner_contacts(blocked, None)
-    seconds = time.process_time() - started
     assert _corner_contacts_left(blocked) == 0
     # One cell per link of each chain: the upper free cell of every contact in turn.
     links = sum(len(range(800 - 3, 0, -2)) * 2 for _ in range(1, 800 - 3, 4))
     assert int(blocked.sum()) - before == links
-    assert seconds < 1.5
 
 
 def test_corner_contact_chain_near_a_terminal_is_separated_too() -> None:
@@ -557,23 +552,18 @@ def test_extra_obstacle_touching_a_blocked_cell_at_a_corner_is_a_wall(offset: fl
     assert free.region.intersection(shapely.Polygon(obstacle)).area < 1e-12
 
 
-def test_speckled_map_extracts_in_well_under_a_second_per_quarter_million_cells() -> None:
+def test_a_speckled_map_extracts_conservatively_in_one_piece() -> None:
     # Issue 21, "also": a speckled map at r = 0 (every twentieth cell blocked at random, so
     # tens of thousands of one-cell holes) spent seconds repairing chords that met (GEOS
     # make_valid on the whole region) and validating it: 6.6 s of CPU at 600 x 600 before,
-    # 0.3 s now (36 s at 1000 x 1000 in the review).
-    import time
-
+    # 0.3 s now (36 s at 1000 x 1000 in the review): benchmarks/grid_speed.py measures it.
     rng = np.random.default_rng(0)
     state = np.where(rng.random((600, 600)) < 0.05, OCCUPIED, FREE).astype(np.uint8)
     state[-3:, :3] = FREE
     grid = grid_from_state(state, resolution=0.05)
     terminals = np.array([[0.025, 0.025], [0.075, 0.075]])
-    started = time.process_time()
     free = grid_free_space(grid, 0.0, terminals=terminals)
-    seconds = time.process_time() - started
     assert free.stats.rings > 10_000
-    assert seconds < 2.0
     # Still conservative: no blocked cell lost, nothing beyond the exact outline.
     assert free.region.difference(free.exact).area < 1e-9
     # One piece, and the simplification (within a cell of the outline) lost little of it.
